@@ -146,3 +146,31 @@ def test_warm_up_leaves_nothing_to_compile_in_a_morph(naca_mesh):
     assert r.valid
     new = {k for k, v in signatures().items() if v - before.get(k, set())}
     assert not new, f"compiled inside the morph: {sorted(new)}"
+
+
+def test_restiffening_only_when_the_linear_solution_squeezes_a_cell(naca_mesh):
+    """A rotation by -15 degrees squeezes no cell below 0.7 of its volume: the linear solution is
+    the predictor (no region) and the morph is valid; 30 degrees and half a chord squeezes some:
+    re-stiffened increments in a region.  restiffen_below=None re-stiffens whenever cells strain."""
+    mesh = naca_mesh
+    air = mesh.group("airfoil").nodes
+    mild = BoundaryMotion([Rotate(air, -15.0, np.array([0.25, 0.0]))])
+    _, pred, du = _predictor(mesh, mild)
+    pred.plan(du)
+    assert 0.7 < pred.stats["linear_min_ratio"] < 1.0 and pred.stats["linear_inverted"] == 0
+    assert len(pred.region_cells) == 0
+    assert Morpher(mesh).morph(mild).valid
+    _, always, du = _predictor(mesh, mild, restiffen_below=None)
+    always.plan(du)
+    assert len(always.region_cells) > 0
+    _, pred, du = _predictor(mesh, _naca_motion(mesh))
+    pred.plan(du)
+    assert pred.stats["linear_min_ratio"] < 0.7 and len(pred.region_cells) > 0
+
+
+def test_over_relaxation_only_where_eq8_guards_it():
+    from warp_opt.morph.driver import MorphOptions
+    assert MorphOptions().omega == 1.5
+    assert MorphOptions(check=False).omega == 1.0
+    assert MorphOptions(method="laplace").omega == 1.0
+    assert MorphOptions(omega=0.7).omega == 0.7

@@ -46,7 +46,9 @@ class MorphOptions:
                                     # 0 never, 1 its minimum, 2 its minimum or its mean
     fade: float = 0.0               # anchor fades with the star's strain (0: always anchored)
     poor: float = 0.2               # guard 2 asks only for a higher minimum in stars worse than this
-    omega: float = 1.0              # relaxation factor of eq. (2)
+    omega: float | None = None      # relaxation factor of eq. (2); default 1.5 for the checked constrained
+                                    # smoother (over-relaxed Gauss-Seidel, eq. (8) keeps each step safe:
+                                    # fewer sweeps at the same quality, docs/method.md), 1 for the others
     beta: float = 0.1               # r = max(r_min, beta * r_mean): the r_min = 0 floor (0: eq. 4 literally)
     max_halvings: int = 10          # eq. (8): omega / 2^n, n <= max_halvings
     guard_halvings: int = 3         # halvings tried when only the quality guard refuses a move
@@ -63,6 +65,8 @@ class MorphOptions:
     predictor_steps: int = 4        # predictor increments along the path per sub-step
     region_strain: float = 0.1      # re-stiffen where the linear solution changes a volume by more
     region_rings: int = 6           # ... than this (relative, or inverts it), grown by these layers
+    restiffen_below: float | None = 0.7  # ... but only when the linear solution squeezes some cell below this
+                                    # volume ratio (or inverts one); else the linear one is the predictor
     cg_iterations: int = 30         # 3D: conjugate-gradient iterations per re-stiffened increment, then
                                     # a new AMG hierarchy for it (which preconditions the next ones)
     cg_rtol: float = 1e-8           # their relative tolerance (1e-4 is 25 % cheaper, but truncated CG
@@ -77,6 +81,8 @@ class MorphOptions:
     def __post_init__(self):
         if self.method not in METHODS:
             raise InputError(f"unknown method '{self.method}' (choose from {', '.join(METHODS)})")
+        if self.omega is None:
+            self.omega = 1.5 if self.method == "constrained" and self.check else 1.0
         if self.weights not in ("base", "paper"):
             raise InputError(f"unknown weights '{self.weights}' (base or paper)")
         for name in ("omega", "tol", "min_quality"):
@@ -213,7 +219,8 @@ class Morpher:
         if self.options.predictor:
             o = self.options
             setup["predictor"] = Predictor(self.mesh, units, o.chi, o.gamma, cg_maxiter=o.cg_iterations,
-                                           rtol=o.cg_rtol, strain=o.region_strain, rings=o.region_rings)
+                                           rtol=o.cg_rtol, strain=o.region_strain, rings=o.region_rings,
+                                           restiffen_below=o.restiffen_below)
         self._setups[key] = setup
         return setup
 

@@ -27,7 +27,11 @@ along a straight path is a multiple.  It strains most of the mesh only mildly, s
 re-stiffened increments are solved only for the unknowns inside the region where it
 changes a cell's volume by more than ``strain`` (grown by ``rings`` layers), every other
 node following the linear solution (:meth:`Predictor.plan`; docs/method.md has the
-measurements).  Sliding units enter through their basis; copies of a unit (periodic
+measurements).  When the linear solution squeezes no cell below ``restiffen_below`` of its
+volume (and inverts none), there is nothing for re-stiffening to protect and the linear
+solution is the predictor: on the duct it gave the same quality for 0.45 s less per design
+at 357 000 tetrahedra, and over 280 sweep designs the same mean quality to 2e-5
+(docs/method.md).  Sliding units enter through their basis; copies of a unit (periodic
 pairs) share one unknown.
 """
 from __future__ import annotations
@@ -259,8 +263,9 @@ class Predictor:
 
     def __init__(self, mesh: Mesh, units: Units, chi: float = 1.0, gamma: float = 2.0,
                  cg_maxiter: int = 30, solver: str = "auto", rtol: float = 1e-8, strain: float = 0.1,
-                 rings: int = 6):
+                 rings: int = 6, restiffen_below: float | None = None):
         self.mesh = mesh
+        self.restiffen_below = restiffen_below
         self.rtol = rtol
         self.strain, self.rings = strain, rings
         self._incidence = None
@@ -429,7 +434,8 @@ class Predictor:
         re-stiffening matters where it changes a cell's volume by more than ``strain``
         (relative, either way) or inverts it.  Those cells, grown by ``rings`` layers, are
         the region whose interior unknowns the re-stiffened increments solve for; every
-        other node follows the linear solution (docs/performance.md has the measurements)."""
+        other node follows the linear solution (docs/performance.md has the measurements).
+        No region at all when no cell is squeezed below ``restiffen_below``."""
         self.reset()
         du = np.array(du_total, dtype=float)
         du[self.movable] = 0.0
@@ -442,6 +448,10 @@ class Predictor:
         mesh = self.mesh
         grads, vol, det = _gradients(mesh.points + u, mesh.cells, fallback=mesh.points)
         ratio = np.where(det * self.sign0 > 0, vol / self.vol0, 0.0)
+        self.stats["linear_min_ratio"] = float(ratio.min())
+        self.stats["linear_inverted"] = int(np.count_nonzero(ratio <= 0))
+        if self.restiffen_below is not None and ratio.min() > self.restiffen_below:
+            return      # nothing is being crushed: the linear solution is the predictor
         hot = (ratio * (1.0 + self.strain) < 1.0) | (ratio > 1.0 + self.strain)
         if not hot.any():
             return
