@@ -8,7 +8,7 @@ from conftest import structured_square
 from warp_opt import BoundaryMotion, Morpher, Rotate, Translate
 from warp_opt.morph import fem, predictor
 from warp_opt.morph.kernels import qualities
-from warp_opt.morph.predictor import _Factor, _gradients
+from warp_opt.morph.predictor import _Factor, _gradients, _qdldl
 from warp_opt.quality import mean_ratio
 
 
@@ -34,6 +34,24 @@ def test_compiled_gradients_and_element_matrices_match_numpy(d):
                                rtol=1e-9, atol=1e-12 * np.abs(em).max())
     # every row of an element Laplace matrix sums to zero (constants are in its null space)
     np.testing.assert_allclose(em.sum(axis=2), 0.0, atol=1e-9 * np.abs(em).max())
+
+
+def test_compiled_csr_assembly_equals_the_coo_sum(naca_mesh):
+    from conftest import ELBOW
+    from warp_opt.io import read_mesh
+    elbow = read_mesh(ELBOW)          # tetrahedra, every one stored with negative volume
+    for mesh in (naca_mesh, elbow):
+        top, cells, n = mesh.topology, mesh.cells, mesh.n_nodes
+        grads, vol, _ = _gradients(mesh.points, cells)
+        values = fem.element_matrices(grads, vol, np.random.default_rng(0).random(len(cells)) + 0.5)
+        indptr, indices = fem.laplace_pattern(top.node_ptr, top.node_adj)
+        a = sp.csr_matrix((fem.assemble_csr(cells, values, top.cell_ptr, top.cell_idx, top.cell_loc, indptr,
+                                            indices), indices, indptr), shape=(n, n))
+        k = cells.shape[1]
+        ref = sp.csr_matrix((values, (np.repeat(cells, k, axis=1).ravel(), np.tile(cells, (1, k)).ravel())),
+                            shape=(n, n))
+        assert a.has_sorted_indices and a.nnz == ref.nnz
+        assert abs(a - ref).max() <= 1e-12 * abs(ref).max()
 
 
 def test_degenerate_cells_take_the_fallback_geometry():
@@ -114,7 +132,10 @@ def test_region_predictor_stays_close_to_the_global_one(naca_mesh):
     assert abs(local.report.quality["mean"] - result.report.quality["mean"]) < 1e-2
 
 
-def test_ldl_and_lu_give_the_same_solution(monkeypatch):
+@pytest.mark.parametrize("renumber", [False, True])
+def test_ldl_and_lu_give_the_same_solution(monkeypatch, renumber):
+    if renumber:                  # the reverse Cuthill-McKee renumbering of large matrices
+        monkeypatch.setattr(_Factor, "RENUMBER_FROM", 1)
     mesh = structured_square(10, jitter=0.2)
     _, pred, _ = _predictor(mesh, BoundaryMotion([Rotate(mesh.group("top").nodes, 5.0, np.array([0.5, 0.5]))]))
     a = pred.blocks[0].a0
@@ -125,10 +146,13 @@ def test_ldl_and_lu_give_the_same_solution(monkeypatch):
     np.testing.assert_allclose(x_ldl, x_lu, rtol=1e-10, atol=1e-12)
     np.testing.assert_allclose(a @ x_ldl, b, rtol=1e-10, atol=1e-10)
     # a numeric re-factorisation with the same pattern solves the new matrix
+    monkeypatch.setattr(predictor, "_qdldl", _qdldl)
     f = _Factor(a)
+    assert renumber == (not np.array_equal(f._perm, np.arange(a.shape[0])))
     a2 = sp.csr_matrix((2.0 * a.data, a.indices, a.indptr), shape=a.shape)
+    a2.data[a2.indices == np.repeat(np.arange(a.shape[0]), np.diff(a.indptr))] *= 1.5   # not a multiple of a
     f.refactor(a2)
-    np.testing.assert_allclose(f.solve(b), 0.5 * x_ldl, rtol=1e-10)
+    np.testing.assert_allclose(a2 @ f.solve(b), b, rtol=1e-10, atol=1e-10)
 
 
 def test_warm_up_leaves_nothing_to_compile_in_a_morph(naca_mesh):

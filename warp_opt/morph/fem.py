@@ -7,7 +7,7 @@ numpy's batched ``det`` and ``inv`` took 0.25 s per pass over a 320 000-triangle
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
+from numba import njit, prange
 
 
 @njit(cache=True)
@@ -91,3 +91,59 @@ def element_matrices(grads, vol, kcell):
                 out[i] = w * s
                 i += 1
     return out
+
+
+@njit(cache=True)
+def laplace_pattern(node_ptr, node_adj):
+    """CSR pattern of a P1 matrix: each row is its node and the node's neighbours, sorted
+    (node_adj rows are sorted: Topology builds them so)."""
+    n = node_ptr.shape[0] - 1
+    indptr = np.empty(n + 1, dtype=np.int64)
+    indptr[0] = 0
+    for i in range(n):
+        indptr[i + 1] = indptr[i] + node_ptr[i + 1] - node_ptr[i] + 1
+    indices = np.empty(indptr[n], dtype=np.int32)
+    for i in range(n):
+        p = indptr[i]
+        placed = False
+        for k in range(node_ptr[i], node_ptr[i + 1]):
+            j = node_adj[k]
+            if not placed and j > i:
+                indices[p] = i
+                p += 1
+                placed = True
+            indices[p] = j
+            p += 1
+        if not placed:
+            indices[p] = i
+    return indptr, indices
+
+
+@njit(cache=True, parallel=True)
+def assemble_csr(cells, values, cell_ptr, cell_idx, cell_loc, indptr, indices):
+    """The data of the CSR matrix (pattern indptr, indices) summed from flattened element matrices.
+
+    Row by row through the node -> cell incidence, in parallel and without the sort and
+    duplicate summation of a COO conversion (0.58 s of the 1.2 M-tet duct's set-up); every row
+    adds its entries in incidence order, so the result does not depend on the threads."""
+    n = indptr.shape[0] - 1
+    k = cells.shape[1]
+    data = np.zeros(indptr[n])
+    for i in prange(n):
+        lo, hi = indptr[i], indptr[i + 1]
+        for t in range(cell_ptr[i], cell_ptr[i + 1]):
+            c = cell_idx[t]
+            a = cell_loc[t]
+            base = (c * k + a) * k
+            for b in range(k):
+                j = cells[c, b]
+                # binary search of column j in the sorted row
+                l, r = lo, hi - 1
+                while l < r:
+                    mid = (l + r) // 2
+                    if indices[mid] < j:
+                        l = mid + 1
+                    else:
+                        r = mid
+                data[l] += values[base + b]
+    return data

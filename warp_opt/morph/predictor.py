@@ -65,7 +65,15 @@ class _Factor:
     Measured on the 160 000-node cascade (docs/performance.md): the base matrix factorises
     in 0.31 s against SuperLU's 0.58 s (COLAMD), a 54 000-unknown re-stiffened block in
     0.08 s against 0.15 s, and a new matrix with the same pattern re-factorises (numerically
-    only, the ordering kept) in 0.04 s."""
+    only, the ordering kept) in 0.04 s.
+
+    The matrix is first renumbered by reverse Cuthill-McKee.  AMD then finds a fill just as
+    small (29.1 M against 29.4 M entries at 650 000 unknowns), but its tie-breaking follows the
+    input numbering, and from a banded one the factor's memory access is local: 2.96 s against
+    3.56 s there.  At 160 000 unknowns, where the factor fits the caches, it gains nothing and
+    the renumbering costs 0.04 s, so only matrices of at least ``RENUMBER_FROM`` unknowns get it."""
+
+    RENUMBER_FROM = 250_000
 
     def __init__(self, a: sp.spmatrix):
         self._ldl = None
@@ -82,17 +90,33 @@ class _Factor:
             (a.indptr is self._pattern[0] and a.indices is self._pattern[1])      # a fixed scatter's
             or (np.array_equal(a.indptr, self._pattern[0]) and np.array_equal(a.indices, self._pattern[1])))
         if same:
-            self._ldl.update(a)
-        else:
-            self._ldl = _qdldl.Solver(a)
-            self._pattern = (a.indptr, a.indices)
+            self._perm_a.data[:] = a.data[self._data_map]
+            self._ldl.update(self._perm_a)
+            return
+        from scipy.sparse.csgraph import reverse_cuthill_mckee
+        perm = (reverse_cuthill_mckee(a, symmetric_mode=True).astype(np.int64) if a.shape[0] >= self.RENUMBER_FROM
+                else np.arange(a.shape[0]))
+        # where each entry of the renumbered matrix comes from, for numeric-only updates
+        tag = sp.csc_matrix((np.arange(1, a.nnz + 1, dtype=float), a.indices, a.indptr), shape=a.shape)
+        tag = tag[perm][:, perm].tocsc()
+        tag.sort_indices()
+        self._data_map = tag.data.astype(np.int64) - 1
+        self._perm_a = sp.csc_matrix((a.data[self._data_map], tag.indices, tag.indptr), shape=a.shape)
+        self._perm = perm
+        self._ldl = _qdldl.Solver(self._perm_a)
+        self._pattern = (a.indptr, a.indices)
+
+    def _solve1(self, b: np.ndarray) -> np.ndarray:
+        x = np.empty_like(b)
+        x[self._perm] = self._ldl.solve(np.ascontiguousarray(b[self._perm]))
+        return x
 
     def solve(self, b: np.ndarray) -> np.ndarray:
         if self._ldl is None:
             return self._lu.solve(np.ascontiguousarray(b))
         if b.ndim == 1:
-            return self._ldl.solve(b)
-        return np.stack([self._ldl.solve(np.ascontiguousarray(b[:, j])) for j in range(b.shape[1])], axis=1)
+            return self._solve1(b)
+        return np.stack([self._solve1(b[:, j]) for j in range(b.shape[1])], axis=1)
 
 
 def _have_pyamg() -> bool:
@@ -287,9 +311,6 @@ class Predictor:
         self.vol0 = vol
         self.sign0 = np.sign(det)
         self.base_k = (vol.mean() / vol) ** chi
-        k = d + 1
-        self._rows = np.repeat(mesh.cells, k, axis=1).ravel()
-        self._cols = np.tile(mesh.cells, (1, k)).ravel()
         self.k0 = self._assemble(grads, vol, self.base_k)         # scalar (N, N)
         free = self._axis_freedoms(units)
         self.coupled = free is None
@@ -354,8 +375,12 @@ class Predictor:
 
     # -- assembly ------------------------------------------------------------------
     def _assemble(self, grads, vol, kcell) -> sp.csr_matrix:
+        top = self.mesh.topology
+        indptr, indices = fem.laplace_pattern(top.node_ptr, top.node_adj)
+        data = fem.assemble_csr(self.mesh.cells, fem.element_matrices(grads, vol, kcell), top.cell_ptr,
+                                top.cell_idx, top.cell_loc, indptr, indices)
         n = self.mesh.n_nodes
-        return sp.csr_matrix((fem.element_matrices(grads, vol, kcell), (self._rows, self._cols)), shape=(n, n))
+        return sp.csr_matrix((data, indices, indptr), shape=(n, n))
 
     def _element_values(self, x: np.ndarray, cells_idx: np.ndarray) -> np.ndarray:
         """The re-stiffened element matrices (flattened) of the given cells on the current points."""
