@@ -148,7 +148,7 @@ def test_ldl_and_lu_give_the_same_solution(monkeypatch, renumber):
     # a numeric re-factorisation with the same pattern solves the new matrix
     monkeypatch.setattr(predictor, "_qdldl", _qdldl)
     f = _Factor(a)
-    assert renumber == (not np.array_equal(f._perm, np.arange(a.shape[0])))
+    assert renumber == (f._perm is not None)
     a2 = sp.csr_matrix((2.0 * a.data, a.indices, a.indptr), shape=a.shape)
     a2.data[a2.indices == np.repeat(np.arange(a.shape[0]), np.diff(a.indptr))] *= 1.5   # not a multiple of a
     f.refactor(a2)
@@ -166,8 +166,11 @@ def test_warm_up_leaves_nothing_to_compile_in_a_morph(naca_mesh):
                 if isinstance(v, CPUDispatcher)}
     before = signatures()
     air = naca_mesh.group("airfoil").nodes
-    r = Morpher(naca_mesh).morph(BoundaryMotion([Rotate(air, 10.0, np.array([0.25, 0.0]))]))
-    assert r.valid
+    # a mild motion (the linear predictor only) and one that is re-stiffened in a region
+    for motion in (BoundaryMotion([Rotate(air, 10.0, np.array([0.25, 0.0]))]), _naca_motion(naca_mesh)):
+        m = Morpher(naca_mesh)
+        assert m.morph(motion).valid
+    assert [s["predictor"] for s in m._setups.values() if s["predictor"] is not None][-1].stats["region_cells"]
     new = {k for k, v in signatures().items() if v - before.get(k, set())}
     assert not new, f"compiled inside the morph: {sorted(new)}"
 

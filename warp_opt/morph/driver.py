@@ -154,7 +154,8 @@ def warm_up(dim: int) -> float:
         pts = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1], [0.25, 0.25, 0.25]], float)
         cells = np.array([[0, 1, 2, 4], [0, 1, 4, 3], [1, 2, 4, 3], [0, 4, 2, 3]])
     mesh = Mesh(pts, cells)
-    m = Morpher(mesh, _warm=True)
+    # restiffen_below=None: the morph below takes the re-stiffened path, whatever it squeezes
+    m = Morpher(mesh, _warm=True, restiffen_below=None)
     for method in METHODS:
         m.options.method = method
         m._smooth(mesh.points.copy(), [])

@@ -39,6 +39,7 @@ from __future__ import annotations
 import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
+from scipy.sparse.csgraph import reverse_cuthill_mckee
 
 try:
     import qdldl as _qdldl
@@ -90,12 +91,18 @@ class _Factor:
             (a.indptr is self._pattern[0] and a.indices is self._pattern[1])      # a fixed scatter's
             or (np.array_equal(a.indptr, self._pattern[0]) and np.array_equal(a.indices, self._pattern[1])))
         if same:
-            self._perm_a.data[:] = a.data[self._data_map]
-            self._ldl.update(self._perm_a)
+            if self._perm is None:
+                self._ldl.update(a)
+            else:
+                self._perm_a.data[:] = a.data[self._data_map]
+                self._ldl.update(self._perm_a)
             return
-        from scipy.sparse.csgraph import reverse_cuthill_mckee
-        perm = (reverse_cuthill_mckee(a, symmetric_mode=True).astype(np.int64) if a.shape[0] >= self.RENUMBER_FROM
-                else np.arange(a.shape[0]))
+        self._pattern = (a.indptr, a.indices)
+        self._perm = None
+        if a.shape[0] < self.RENUMBER_FROM:
+            self._ldl = _qdldl.Solver(a)
+            return
+        perm = reverse_cuthill_mckee(a, symmetric_mode=True).astype(np.int64)
         # where each entry of the renumbered matrix comes from, for numeric-only updates
         tag = sp.csc_matrix((np.arange(1, a.nnz + 1, dtype=float), a.indices, a.indptr), shape=a.shape)
         tag = tag[perm][:, perm].tocsc()
@@ -104,9 +111,10 @@ class _Factor:
         self._perm_a = sp.csc_matrix((a.data[self._data_map], tag.indices, tag.indptr), shape=a.shape)
         self._perm = perm
         self._ldl = _qdldl.Solver(self._perm_a)
-        self._pattern = (a.indptr, a.indices)
 
     def _solve1(self, b: np.ndarray) -> np.ndarray:
+        if self._perm is None:
+            return self._ldl.solve(np.ascontiguousarray(b))
         x = np.empty_like(b)
         x[self._perm] = self._ldl.solve(np.ascontiguousarray(b[self._perm]))
         return x
