@@ -30,8 +30,8 @@ from .units import Units, build_units
 
 METHODS = ("constrained", "laplace", "smart")
 
-#: The paper's scheme taken literally: 1/n_i weights, r = r_min, no anchor, no quality guard.
-PAPER_LITERAL = {"weights": "paper", "anchor": False, "beta": 0.0, "guard": False}
+#: The paper's scheme taken literally: 1/n_i weights, r = r_min, no anchor, no quality guard, plain steps.
+PAPER_LITERAL = {"weights": "paper", "anchor": False, "beta": 0.0, "guard": False, "omega": 1.0}
 
 
 @dataclass

@@ -470,6 +470,7 @@ class Predictor:
         other node follows the linear solution (docs/performance.md has the measurements).
         No region at all when no cell is squeezed below ``restiffen_below``."""
         self.reset()
+        self.stats.update(region_cells=0, region_unknowns=0)     # this morph's, not the last one's
         du = np.array(du_total, dtype=float)
         du[self.movable] = 0.0
         if self.n_unknowns == 0 or not np.any(du):
