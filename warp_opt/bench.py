@@ -12,6 +12,9 @@ separately.  For each mesh it measures
 * sweeps, validity and quality;
 * the plain Laplacian's time for the same number of sweeps (``laplace_seconds``);
 * the peak RSS of the subprocess (``peak_rss_mb``).
+* in 3D (full run), for reference, gmsh's Delaunay mesher on the same geometry and size
+  (``delaunay``): gmsh's default 3D algorithm, the one issue 7's reference times are for;
+  the duct itself is built with HXT, several times faster.
 
 The motion is the cases' own: 2D, the paper_fixed blade shift to a gap of 10 % of the
 pitch; 3D, the duct's circle-to-ellipse transformation.  Then the exponent of morph
@@ -42,8 +45,12 @@ def _case(kind: str, size: float):
     return case
 
 
-def measure_one(kind: str, size: float) -> dict:
-    """All measurements for one mesh, in this process (meant to be a fresh one)."""
+def measure_one(kind: str, size: float, delaunay: bool = False) -> dict:
+    """All measurements for one mesh, in this process (meant to be a fresh one).
+
+    delaunay (3D): also time gmsh's Delaunay mesher (its default 3D algorithm, the one the
+    issue's reference times are for) on the same geometry and size, after everything else,
+    so that it does not enter the peak memory; a reference beside the HXT mesh's own time."""
     from .cases import build_case
     from .morph import Morpher, warm_up
 
@@ -81,7 +88,15 @@ def measure_one(kind: str, size: float) -> dict:
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
     cli = _cli_morph(gmsh_file, built, tmp.name) if gmsh_file else None
     tmp.cleanup()
+    reference = None
+    if delaunay and kind == "3d":
+        other = _case(kind, size)
+        other.tables["mesh"]["algorithm"] = "delaunay"
+        dmesh = build_case(other).mesh
+        reference = {"algorithm": "delaunay", "gmsh_seconds": dmesh.gmsh_seconds, "cells": dmesh.n_cells,
+                     "ratio": rep.seconds / dmesh.gmsh_seconds}
     return {
+        "delaunay": reference,
         "cli": cli,
         "kind": kind, "size": size, "nodes": mesh.n_nodes, "cells": mesh.n_cells,
         "gmsh_seconds": mesh.gmsh_seconds, "morph_seconds": rep.seconds, "setup_seconds": rep.setup_seconds,
@@ -133,7 +148,8 @@ def run(quick: bool = False, progress=None, out_dir=None) -> dict:
     for kind, values in sizes.items():
         rows = []
         for size in values:
-            proc = subprocess.run([sys.executable, "-m", "warp_opt.bench", "--one", kind, str(size)],
+            extra = ["--delaunay"] if kind == "3d" and not quick else []
+            proc = subprocess.run([sys.executable, "-m", "warp_opt.bench", "--one", kind, str(size), *extra],
                                   capture_output=True, text=True)
             if proc.returncode != 0:
                 rows.append({"kind": kind, "size": size, "error": proc.stderr.strip().splitlines()[-1:]})
@@ -177,8 +193,8 @@ def _plot(results: dict, out: Path) -> None:
 
 
 if __name__ == "__main__":
-    if len(sys.argv) == 4 and sys.argv[1] == "--one":
-        print(json.dumps(measure_one(sys.argv[2], float(sys.argv[3]))))
+    if len(sys.argv) in (4, 5) and sys.argv[1] == "--one" and sys.argv[4:] in ([], ["--delaunay"]):
+        print(json.dumps(measure_one(sys.argv[2], float(sys.argv[3]), delaunay=len(sys.argv) == 5)))
     else:
-        print("usage: python -m warp_opt.bench --one 2d|3d SIZE", file=sys.stderr)
+        print("usage: python -m warp_opt.bench --one 2d|3d SIZE [--delaunay]", file=sys.stderr)
         sys.exit(2)

@@ -243,6 +243,10 @@ def cmd_bench(args) -> int:
                 print(f"{'':17s} `warp-opt morph --json` on gmsh's own file: {cli['seconds']:.2f} s "
                       f"({100.0 * (cli['seconds'] / r['morph_seconds'] - 1.0):+.0f} % of the morph above), "
                       f"valid {cli['valid']}")
+            ref = r.get("delaunay")
+            if ref:
+                print(f"{'':17s} gmsh's Delaunay mesher on the same geometry: {ref['cells']} cells in "
+                      f"{ref['gmsh_seconds']:.2f} s (the morph above: {ref['ratio']:.2f} x that)")
         exp = results[kind]["exponent"]
         if exp is not None:
             print(f"  morph time ~ N^{exp:.2f} (first design), N^{results[kind]['exponent_reuse']:.2f} (set-up reused)")
