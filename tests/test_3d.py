@@ -99,3 +99,54 @@ def test_elbow_bend_of_the_outlet_leg(tmp_path, capsys):
     out = read_mesh(tmp_path / "elbow.vtu")
     np.testing.assert_allclose(out.points[sel], p[sel] + disp[sel], atol=1e-14)
     assert (mean_ratio(out.points, out.cells) >= 0.01).all()
+
+
+def _duct_motion(mesh, length, ratio, angle):
+    """The duct's wall mapped to ellipses of axis ratio `ratio` at mid-length, major axis at
+    `angle` to y (the case's own motion for angle 0)."""
+    from warp_opt import BoundaryMotion, Displace
+    wall = mesh.group("wall").nodes
+    p = mesh.points[wall]
+    e = (ratio - 1.0) / (ratio + 1.0) * np.sin(np.pi * p[:, 0] / length) ** 2
+    c, s = np.cos(angle), np.sin(angle)
+    rot = np.array([[c, -s], [s, c]])
+    yz = p[:, 1:] @ rot                                  # to the ellipse's axes
+    yz = np.stack([yz[:, 0] * (1 + e), yz[:, 1] * (1 - e)], axis=1) @ rot.T
+    new = p.copy()
+    new[:, 1:] = yz
+    return BoundaryMotion([Displace(wall, new - p)])
+
+
+def test_random_duct_designs_get_valid_meshes_with_exact_sliding():
+    """Seeded random designs: axis ratio 1-2.2 at any orientation of the ellipse.  Every one ends
+    valid, with the inlet and outlet nodes still on their planes."""
+    built = build_case(coarse("duct3d", 1.1))
+    length = built.case.table("duct")["length"]
+    m = Morpher(built.mesh, built.treatment, fade=built.case.table("morph")["fade"])
+    rng = np.random.default_rng(2026)
+    ends = {name: built.mesh.group(name).nodes for name in ("inlet", "outlet")}
+    for ratio, angle in zip(rng.uniform(1.0, 2.2, 6), rng.uniform(0.0, np.pi, 6)):
+        r = m.morph(_duct_motion(built.mesh, length, ratio, angle))
+        assert r.valid, (ratio, angle, r.report.reason)
+        assert np.abs(r.mesh.points[ends["inlet"], 0]).max() <= 1e-12 * length
+        assert np.abs(r.mesh.points[ends["outlet"], 0] - length).max() <= 1e-12 * length
+
+
+def test_duct_morph_equivariant_under_rotation_about_its_axis_and_scaling():
+    """The predictor's conjugate gradients mix the y and z components only through rotation-invariant
+    inner products, and AMG, weights and smoother see the same geometry: rotating the duct (and its
+    motion) about its axis and scaling it rotates and scales the result."""
+    from warp_opt.mesh import Mesh
+    from warp_opt import BoundaryMotion, Displace
+    built = build_case(coarse("duct3d", 1.2))
+    length = built.case.table("duct")["length"]
+    motion = _duct_motion(built.mesh, length, 1.8, 0.3)
+    base = Morpher(built.mesh, built.treatment).morph(motion).mesh.points
+    th, s = 0.9, 2.5
+    rot = np.array([[1.0, 0, 0], [0, np.cos(th), -np.sin(th)], [0, np.sin(th), np.cos(th)]])
+    moved = Mesh(built.mesh.points @ rot.T * s, built.mesh.cells, built.mesh.groups)
+    d = motion.motions[0]
+    r = Morpher(moved, built.treatment).morph(BoundaryMotion([Displace(d.nodes, d.displacement @ rot.T * s)]))
+    assert r.valid
+    err = np.abs(r.mesh.points - base @ rot.T * s).max() / (s * np.ptp(built.mesh.points))
+    assert err <= 1e-12
