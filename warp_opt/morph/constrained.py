@@ -46,8 +46,8 @@ import os
 import numpy as np
 from numba import njit, prange
 
-from .kernels import (apply_move, edge_stats, edge_length, flag_neighbours, max_star_size, project,
-                      relative_move, star_check, star_quality_at, star_volumes)
+from .kernels import (apply_move, edge_stats, edge_length, flag_neighbours, frame_check, frame_quality,
+                      max_star_size, project, relative_move, star_frame, star_volumes)
 
 
 @njit(cache=True)
@@ -223,7 +223,10 @@ def _visit_units(x, cells, todo, start, stop, stride, ms, u_ptr, u_nodes, node_u
     # scratch private to this call: the parallel sweep calls it once per work item
     vol0 = np.empty(ms)
     vol1 = np.empty(ms)
-    zero = np.zeros(d)
+    grad = np.empty((ms, d))                 # the star's frame (kernels.star_frame)
+    fixed_l2 = np.empty(ms)
+    other = np.empty((ms, d, d))
+    pos = np.empty((ms, d))
     dx = np.empty(d)
     dxs = np.empty(d)
     v = np.empty(d)
@@ -242,15 +245,16 @@ def _visit_units(x, cells, todo, start, stop, stride, ms, u_ptr, u_nodes, node_u
         project(u, dx, basis, ndof)
         for m in range(d):
             step += dx[m] * dx[m]
-        inv0 = star_volumes(x, cells, u, us_ptr, us_cell, us_loc, zero, vol0)
+        inv0 = star_frame(x, cells, u, us_ptr, us_cell, us_loc, vol0, grad, fixed_l2, other, pos)
         if inv0 == 0 and np.sqrt(step) <= tol * rmean:
             continue                                         # converged: nothing to check
+        ns = us_ptr[u + 1] - us_ptr[u]
         accepted = True
         inv1 = inv0
         q0 = -np.inf
         s0 = -np.inf
         if guard > 0 and inv0 == 0:
-            q0, s0 = star_quality_at(x, cells, u, us_ptr, us_cell, us_loc, vol0)
+            q0, s0 = frame_quality(ns, d, vol0, fixed_l2, other, pos)
             if guard < 2 or q0 < poor:
                 s0 = -np.inf      # a poor star: raising its worst cell is what matters
         if check and probe and q0 > -np.inf and guard_halvings < max_halvings:
@@ -263,11 +267,11 @@ def _visit_units(x, cells, todo, start, stop, stride, ms, u_ptr, u_nodes, node_u
             scale = 0.5 ** guard_halvings
             for m in range(d):
                 dxs[m] = dx[m] * scale
-            ok, inv1, quality_only = star_check(x, cells, u, us_ptr, us_cell, us_loc, dxs, vol0, inv0, q0, s0)
+            ok, inv1, quality_only = frame_check(ns, d, dxs, vol0, grad, fixed_l2, other, pos, inv0, q0, s0)
             accepted = False
             if ok:
                 for n in range(guard_halvings):
-                    ok2, inv2, _ = star_check(x, cells, u, us_ptr, us_cell, us_loc, dx, vol0, inv0, q0, s0)
+                    ok2, inv2, _ = frame_check(ns, d, dx, vol0, grad, fixed_l2, other, pos, inv0, q0, s0)
                     if ok2:
                         accepted = True
                         inv1 = inv2
@@ -284,8 +288,8 @@ def _visit_units(x, cells, todo, start, stop, stride, ms, u_ptr, u_nodes, node_u
                 for n in range(guard_halvings + 1, max_halvings + 1):
                     for m in range(d):
                         dx[m] *= 0.5
-                    ok, inv1, quality_only = star_check(x, cells, u, us_ptr, us_cell, us_loc, dx, vol0, inv0,
-                                                        q0, s0)
+                    ok, inv1, quality_only = frame_check(ns, d, dx, vol0, grad, fixed_l2, other, pos,
+                                                         inv0, q0, s0)
                     if ok:
                         accepted = True
                         break
@@ -294,8 +298,8 @@ def _visit_units(x, cells, todo, start, stop, stride, ms, u_ptr, u_nodes, node_u
         elif check:                                          # eq. (8): omega* = omega / 2^n
             accepted = False
             for n in range(max_halvings + 1):
-                ok, inv1, quality_only = star_check(x, cells, u, us_ptr, us_cell, us_loc, dx, vol0, inv0, q0,
-                                                    s0)
+                ok, inv1, quality_only = frame_check(ns, d, dx, vol0, grad, fixed_l2, other, pos,
+                                                     inv0, q0, s0)
                 if ok:
                     accepted = True
                     break

@@ -262,3 +262,131 @@ def qualities(x, cells):
     for c in prange(cells.shape[0]):
         q[c] = cell_quality(x, cells, c, -1, zero)
     return q
+
+
+# -- a unit's star, gathered once per visit --------------------------------------------------
+# Every trial move of a visit moves one vertex of each star cell.  A cell's volume is affine in
+# that vertex (V(p + dx) = V(p) + g . dx) and only the d edges at it change length, so the star
+# is gathered once (volumes, their gradients g, the moved and the other vertices, the squared
+# lengths of the edges that do not move) and each trial then reads that contiguous frame instead
+# of gathering d + 1 vertices per cell from the whole mesh again.
+
+@njit(cache=True)
+def star_frame(x, cells, u, us_ptr, us_cell, us_loc, vol0, grad, fixed_l2, other, pos):
+    """Gather unit u's star (see above) into the frame arrays; returns the number inverted."""
+    d = x.shape[1]
+    lo = us_ptr[u]
+    inv = 0
+    for t in range(us_ptr[u + 1] - lo):
+        c = us_cell[lo + t]
+        loc = us_loc[lo + t]
+        j = 0
+        for a in range(d + 1):
+            node = cells[c, a]
+            if a == loc:
+                for m in range(d):
+                    pos[t, m] = x[node, m]
+            else:
+                for m in range(d):
+                    other[t, j, m] = x[node, m]
+                j += 1
+        s = 0.0
+        for a in range(d):
+            for b in range(a + 1, d):
+                for m in range(d):
+                    e = other[t, b, m] - other[t, a, m]
+                    s += e * e
+        fixed_l2[t] = s
+        # the cofactors of the volume (cell_volume's determinant) for each vertex
+        v0, v1 = cells[c, 0], cells[c, 1]
+        if d == 2:
+            v2 = cells[c, 2]
+            ax, ay = x[v1, 0] - x[v0, 0], x[v1, 1] - x[v0, 1]
+            bx, by = x[v2, 0] - x[v0, 0], x[v2, 1] - x[v0, 1]
+            vol = ax * by - ay * bx
+            if loc == 1:
+                grad[t, 0], grad[t, 1] = by, -bx
+            elif loc == 2:
+                grad[t, 0], grad[t, 1] = -ay, ax
+            else:
+                grad[t, 0], grad[t, 1] = ay - by, bx - ax
+        else:
+            v2, v3 = cells[c, 2], cells[c, 3]
+            ax, ay, az = x[v1, 0] - x[v0, 0], x[v1, 1] - x[v0, 1], x[v1, 2] - x[v0, 2]
+            bx, by, bz = x[v2, 0] - x[v0, 0], x[v2, 1] - x[v0, 1], x[v2, 2] - x[v0, 2]
+            cx, cy, cz = x[v3, 0] - x[v0, 0], x[v3, 1] - x[v0, 1], x[v3, 2] - x[v0, 2]
+            g1x, g1y, g1z = by * cz - bz * cy, bz * cx - bx * cz, bx * cy - by * cx      # b x c
+            vol = ax * g1x + ay * g1y + az * g1z
+            if loc == 1:
+                grad[t, 0], grad[t, 1], grad[t, 2] = g1x, g1y, g1z
+            else:
+                g2x, g2y, g2z = cy * az - cz * ay, cz * ax - cx * az, cx * ay - cy * ax  # c x a
+                if loc == 2:
+                    grad[t, 0], grad[t, 1], grad[t, 2] = g2x, g2y, g2z
+                else:
+                    g3x, g3y, g3z = ay * bz - az * by, az * bx - ax * bz, ax * by - ay * bx  # a x b
+                    if loc == 3:
+                        grad[t, 0], grad[t, 1], grad[t, 2] = g3x, g3y, g3z
+                    else:   # the volume is invariant under translation: the gradients sum to 0
+                        grad[t, 0] = -(g1x + g2x + g3x)
+                        grad[t, 1] = -(g1y + g2y + g3y)
+                        grad[t, 2] = -(g1z + g2z + g3z)
+        vol0[t] = vol
+        if vol <= 0.0:
+            inv += 1
+    return inv
+
+
+@njit(cache=True)
+def _frame_quality(t, d, vol, dx, fixed_l2, other, pos):
+    l2 = fixed_l2[t]
+    for j in range(d):
+        for m in range(d):
+            e = other[t, j, m] - pos[t, m] - dx[m]
+            l2 += e * e
+    if l2 <= 0.0:
+        return 0.0
+    if d == 2:
+        return 2.0 * SQRT3 * vol / l2
+    s = 1.0 if vol >= 0.0 else -1.0
+    return 12.0 * s * (abs(vol) / 2.0) ** (2.0 / 3.0) / l2
+
+
+@njit(cache=True)
+def frame_quality(n, d, vol0, fixed_l2, other, pos):
+    """(minimum, sum) of the star's quality in place, from its frame (star_quality_at's values)."""
+    zero = np.zeros(d)
+    q = np.inf
+    s = 0.0
+    for t in range(n):
+        qc = _frame_quality(t, d, vol0[t], zero, fixed_l2, other, pos)
+        s += qc
+        if qc < q:
+            q = qc
+    return q, s
+
+
+@njit(cache=True)
+def frame_check(n, d, dx, vol0, grad, fixed_l2, other, pos, inv0, q0, s0):
+    """star_check from the star's frame: the same rules, the same early exits."""
+    inv1 = 0
+    qsum = 0.0
+    guard = q0 > -np.inf
+    for t in range(n):
+        v = vol0[t]
+        for m in range(d):
+            v += grad[t, m] * dx[m]
+        if v <= 0.0:
+            if vol0[t] > 0.0:
+                return False, inv1, False
+            inv1 += 1
+        if guard:
+            q = _frame_quality(t, d, v, dx, fixed_l2, other, pos)
+            if q < q0:
+                return False, inv1, True
+            qsum += q
+    if inv1 > inv0:
+        return False, inv1, False
+    if guard and qsum < s0:
+        return False, inv1, True
+    return True, inv1, False
