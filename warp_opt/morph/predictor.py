@@ -29,7 +29,7 @@ changes a cell's volume by more than ``strain`` (grown by ``rings`` layers), eve
 node following the linear solution (:meth:`Predictor.plan`; docs/method.md has the
 measurements).  When the linear solution squeezes no cell below ``restiffen_below`` of its
 volume (and inverts none), there is nothing for re-stiffening to protect and the linear
-solution is the predictor: on the duct it gave the same quality for 0.45 s less per design
+solution is the predictor: on the duct it gave the same quality for 0.44 s less per design
 at 357 000 tetrahedra, and over 280 sweep designs the same mean quality to 2e-5
 (docs/method.md).  Sliding units enter through their basis; copies of a unit (periodic
 pairs) share one unknown.
