@@ -59,6 +59,18 @@ def cell_quality(x, cells, c, loc, dx):
 
 
 @njit(cache=True)
+def mean_ratio_of(d, vol, l2):
+    """The mean ratio's closed form from a cell's signed volume (2A, 6V) and its sum of squared
+    edge lengths: 2 sqrt(3) 2A / l2 (eqs. 5-7), 12 sign(V) (3V)^(2/3) / l2 (eqs. 9-11)."""
+    if l2 <= 0.0:
+        return 0.0
+    if d == 2:
+        return 2.0 * SQRT3 * vol / l2
+    s = 1.0 if vol >= 0.0 else -1.0
+    return 12.0 * s * (abs(vol) / 2.0) ** (2.0 / 3.0) / l2
+
+
+@njit(cache=True)
 def quality_from_volume(x, cells, c, loc, dx, vol):
     """Mean ratio of cell c (vertex loc moved by dx) given its signed volume."""
     d = x.shape[1]
@@ -70,12 +82,7 @@ def quality_from_volume(x, cells, c, loc, dx, vol):
                 pa = x[cells[c, a], m] + (dx[m] if a == loc else 0.0)
                 pb = x[cells[c, b], m] + (dx[m] if b == loc else 0.0)
                 l2 += (pb - pa) * (pb - pa)
-    if l2 <= 0.0:
-        return 0.0
-    if d == 2:
-        return 2.0 * SQRT3 * vol / l2
-    s = 1.0 if vol >= 0.0 else -1.0
-    return 12.0 * s * (abs(vol) / 2.0) ** (2.0 / 3.0) / l2
+    return mean_ratio_of(d, vol, l2)
 
 
 @njit(cache=True)
@@ -143,21 +150,6 @@ def star_quality(x, cells, u, us_ptr, us_cell, us_loc, dx):
     s = 0.0
     for k in range(us_ptr[u], us_ptr[u + 1]):
         qc = cell_quality(x, cells, us_cell[k], us_loc[k], dx)
-        s += qc
-        if qc < q:
-            q = qc
-    return q, s
-
-
-@njit(cache=True)
-def star_quality_at(x, cells, u, us_ptr, us_cell, us_loc, vol):
-    """star_quality with the unit in place, from its star's volumes vol (as star_volumes gave them):
-    the same values without computing the volumes twice."""
-    zero = np.zeros(x.shape[1])
-    q = np.inf
-    s = 0.0
-    for k in range(us_ptr[u], us_ptr[u + 1]):
-        qc = quality_from_volume(x, cells, us_cell[k], us_loc[k], zero, vol[k - us_ptr[u]])
         s += qc
         if qc < q:
             q = qc
@@ -344,17 +336,12 @@ def _frame_quality(t, d, vol, dx, fixed_l2, other, pos):
         for m in range(d):
             e = other[t, j, m] - pos[t, m] - dx[m]
             l2 += e * e
-    if l2 <= 0.0:
-        return 0.0
-    if d == 2:
-        return 2.0 * SQRT3 * vol / l2
-    s = 1.0 if vol >= 0.0 else -1.0
-    return 12.0 * s * (abs(vol) / 2.0) ** (2.0 / 3.0) / l2
+    return mean_ratio_of(d, vol, l2)
 
 
 @njit(cache=True)
 def frame_quality(n, d, vol0, fixed_l2, other, pos):
-    """(minimum, sum) of the star's quality in place, from its frame (star_quality_at's values)."""
+    """(minimum, sum) of the star's quality with the unit in place, from its frame."""
     zero = np.zeros(d)
     q = np.inf
     s = 0.0
