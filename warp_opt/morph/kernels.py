@@ -157,40 +157,6 @@ def star_quality(x, cells, u, us_ptr, us_cell, us_loc, dx):
 
 
 @njit(cache=True)
-def star_check(x, cells, u, us_ptr, us_cell, us_loc, dx, vol0, inv0, q0, s0):
-    """One pass over the star for a trial move: the eq. (8) rule and the quality guard.
-
-    Returns (accepted, inverted after, refused for quality only).  The move is refused
-    if it inverts a valid cell, increases the number of inverted cells, or (q0 > -inf)
-    lowers the star's minimum quality below q0 or its sum below s0.  Stops at the first
-    cell that decides a refusal.
-    """
-    inv1 = 0
-    qmin = np.inf
-    qsum = 0.0
-    guard = q0 > -np.inf
-    for k in range(us_ptr[u], us_ptr[u + 1]):
-        c = us_cell[k]
-        v = cell_volume(x, cells, c, us_loc[k], dx)
-        if v <= 0.0:
-            if vol0[k - us_ptr[u]] > 0.0:
-                return False, inv1, False
-            inv1 += 1
-        if guard:
-            q = quality_from_volume(x, cells, c, us_loc[k], dx, v)
-            if q < q0:
-                return False, inv1, True
-            qsum += q
-            if q < qmin:
-                qmin = q
-    if inv1 > inv0:
-        return False, inv1, False
-    if guard and qsum < s0:
-        return False, inv1, True
-    return True, inv1, False
-
-
-@njit(cache=True)
 def apply_move(x, u, u_ptr, u_nodes, dx):
     for k in range(u_ptr[u], u_ptr[u + 1]):
         for m in range(x.shape[1]):
@@ -355,7 +321,12 @@ def frame_quality(n, d, vol0, fixed_l2, other, pos):
 
 @njit(cache=True)
 def frame_check(n, d, dx, vol0, grad, fixed_l2, other, pos, inv0, q0, s0):
-    """star_check from the star's frame: the same rules, the same early exits."""
+    """One pass over the star's frame for a trial move dx: the eq. (8) rule and the quality guard.
+
+    Returns (accepted, inverted after, refused for quality only).  The move is refused if it
+    inverts a valid cell, increases the number of inverted cells, or (q0 > -inf) lowers the
+    star's minimum quality below q0 or its sum below s0.  Stops at the first cell that decides
+    a refusal."""
     inv1 = 0
     qsum = 0.0
     guard = q0 > -np.inf

@@ -15,7 +15,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from .kernels import apply_move, cell_quality, edge_stats, max_star_size, project, star_check, star_volumes
+from .kernels import apply_move, cell_quality, edge_stats, frame_check, max_star_size, project, star_frame
 
 
 @njit(cache=True)
@@ -33,7 +33,12 @@ def repair_pass(x, cells, u_ptr, u_nodes, node_unit, ue_ptr, ue_from, ue_to, us_
                 basis, ndof, targets, threshold):
     """One pass over the target units; returns how many moved."""
     d = x.shape[1]
-    vol0 = np.empty(max_star_size(us_ptr))
+    ms = max_star_size(us_ptr)
+    vol0 = np.empty(ms)
+    grad = np.empty((ms, d))                  # the star's frame (kernels.star_frame)
+    fixed_l2 = np.empty(ms)
+    other = np.empty((ms, d, d))
+    pos = np.empty((ms, d))
     zero = np.zeros(d)
     dx = np.zeros(d)
     g = np.zeros(d)
@@ -56,12 +61,13 @@ def repair_pass(x, cells, u_ptr, u_nodes, node_unit, ue_ptr, ue_from, ue_to, us_
         norm = np.sqrt(np.sum(g * g))
         if norm == 0.0:
             continue
-        inv0 = star_volumes(x, cells, u, us_ptr, us_cell, us_loc, zero, vol0)
+        inv0 = star_frame(x, cells, u, us_ptr, us_cell, us_loc, vol0, grad, fixed_l2, other, pos)
+        ns = us_ptr[u + 1] - us_ptr[u]
         step = 0.2 * rmean
         for n in range(12):
             for m in range(d):
                 dx[m] = step * g[m] / norm
-            ok, inv1, _ = star_check(x, cells, u, us_ptr, us_cell, us_loc, dx, vol0, inv0, -np.inf, -np.inf)
+            ok, inv1, _ = frame_check(ns, d, dx, vol0, grad, fixed_l2, other, pos, inv0, -np.inf, -np.inf)
             if ok:
                 q1, _ = _worst_cell(x, cells, u, us_ptr, us_cell, us_loc, dx)
                 if q1 > q0:
