@@ -60,9 +60,9 @@ def _sweep_args(mesh):
     n = s["units"].n_units
 
     def tail():
-        """The options, with a fresh refusal memory (it lasts for the sweeps of one smoothing)."""
+        """The options, with a fresh refusal and valid-star memory (they last for one smoothing)."""
         return (o.omega, o.beta, o.tol, o.check, int(o.guard), o.max_halvings, o.guard_halvings, o.fade,
-                o.poor, o.probe, np.zeros(n, np.uint8), o.retry)
+                o.poor, o.probe, np.zeros(n, np.uint8), o.retry, np.zeros(n, np.uint8))
     return x, head, tail, s["colours"], s["units"].n_units
 
 

@@ -213,11 +213,11 @@ def _record_move(u, dx, rmean, tol, inv1, ue_ptr, ue_to, node_unit, nxt, refused
 @njit(cache=True)
 def _visit_units(x, cells, todo, start, stop, stride, ms, u_ptr, u_nodes, node_unit, ue_ptr, ue_from, ue_to,
                  us_ptr, us_cell, us_loc, basis, ndof, ue_w, ue_l0, b, nxt, omega, beta, tol, check, guard,
-                 max_halvings, guard_halvings, fade, poor, probe, refused, retry):
+                 max_halvings, guard_halvings, fade, poor, probe, refused, retry, star_ok):
     """Visit the units todo[start:stop:stride] in that order; returns (moved, max rel move, d_inverted).
 
-    Writes only the visited units' copies in x, their own refused flags (a move refused in a
-    valid star), and 1s into nxt: the parallel sweep relies on it.  A loop rather than one call per unit: calling a per-unit helper made the
+    Writes only the visited units' copies in x, their own refused and star_ok flags, and 1s
+    into nxt: the parallel sweep relies on it.  A loop rather than one call per unit: calling a per-unit helper made the
     sequential sweep 30 % slower (2D benchmark, 0.72 s against 0.55 s written out)."""
     d = x.shape[1]
     # scratch private to this call: the parallel sweep calls it once per work item
@@ -245,7 +245,13 @@ def _visit_units(x, cells, todo, start, stop, stride, ms, u_ptr, u_nodes, node_u
         project(u, dx, basis, ndof)
         for m in range(d):
             step += dx[m] * dx[m]
+        if star_ok[u] != 0 and np.sqrt(step) <= tol * rmean:
+            # converged in a star found valid before: with the eq. (8) check no move (its own or a
+            # neighbour's) inverts a valid cell, so the star is still valid and need not be gathered
+            continue
         inv0 = star_frame(x, cells, u, us_ptr, us_cell, us_loc, vol0, grad, fixed_l2, other, pos)
+        if check and inv0 == 0:
+            star_ok[u] = 1
         if inv0 == 0 and np.sqrt(step) <= tol * rmean:
             continue                                         # converged: nothing to check
         ns = us_ptr[u + 1] - us_ptr[u]
@@ -329,13 +335,14 @@ def _visit_units(x, cells, todo, start, stop, stride, ms, u_ptr, u_nodes, node_u
 @njit(cache=True)
 def sweep(x, cells, u_ptr, u_nodes, node_unit, ue_ptr, ue_from, ue_to, us_ptr, us_cell, us_loc,
           basis, ndof, ue_w, ue_l0, b, act, nxt, omega, beta, tol, check, guard, max_halvings,
-          guard_halvings, fade, poor, probe, refused, retry, stats):
+          guard_halvings, fade, poor, probe, refused, retry, star_ok, stats):
     """One Gauss-Seidel sweep over the active units.  stats <- [visited, moved, max rel move, d_inverted]."""
     todo = np.flatnonzero(act)
     moved, maxrel, dinv = _visit_units(x, cells, todo, 0, todo.shape[0], 1, max_star_size(us_ptr), u_ptr,
                                        u_nodes, node_unit, ue_ptr, ue_from, ue_to, us_ptr, us_cell, us_loc,
                                        basis, ndof, ue_w, ue_l0, b, nxt, omega, beta, tol, check, guard,
-                                       max_halvings, guard_halvings, fade, poor, probe, refused, retry)
+                                       max_halvings, guard_halvings, fade, poor, probe, refused, retry,
+                                       star_ok)
     stats[0] = todo.shape[0]
     stats[1] = moved
     stats[2] = maxrel
@@ -361,7 +368,7 @@ _MIN_PARALLEL = 64
 @njit(parallel=True, cache=True)
 def sweep_coloured(x, cells, u_ptr, u_nodes, node_unit, ue_ptr, ue_from, ue_to, us_ptr, us_cell, us_loc,
                    basis, ndof, ue_w, ue_l0, b, act, nxt, omega, beta, tol, check, guard, max_halvings,
-                   guard_halvings, fade, poor, probe, refused, retry, col_ptr, col_units, stats):
+                   guard_halvings, fade, poor, probe, refused, retry, star_ok, col_ptr, col_units, stats):
     """One multicolour Gauss-Seidel sweep: colours in order, the active units of a colour in parallel.
 
     Same-colour units share no edge, so each visit sees exactly what it would in a
@@ -390,7 +397,7 @@ def sweep_coloured(x, cells, u_ptr, u_nodes, node_unit, ue_ptr, ue_from, ue_to, 
             mv, rel, di = _visit_units(x, cells, todo, ch, n, nch, ms, u_ptr, u_nodes, node_unit, ue_ptr,
                                        ue_from, ue_to, us_ptr, us_cell, us_loc, basis, ndof, ue_w, ue_l0, b,
                                        nxt, omega, beta, tol, check, guard, max_halvings, guard_halvings,
-                                       fade, poor, probe, refused, retry)
+                                       fade, poor, probe, refused, retry, star_ok)
             c_moved[ch] = mv
             c_rel[ch] = rel
             c_dinv[ch] = di

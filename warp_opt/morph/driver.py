@@ -69,8 +69,9 @@ class MorphOptions:
                                     # volume ratio (or inverts one); else the linear one is the predictor
     cg_iterations: int = 30         # 3D: conjugate-gradient iterations per re-stiffened increment, then
                                     # a new AMG hierarchy for it (which preconditions the next ones)
-    cg_rtol: float = 1e-8           # their relative tolerance (1e-4 is 25 % cheaper, but truncated CG
-                                    # amplifies rounding: equivariance would only hold to 4e-10)
+    cg_rtol: float = 1e-4           # relative residual of every 3D conjugate-gradient solve (the base one
+                                    # too): 1e-8 cost the 1.2 M-tetrahedron duct 0.9 s more per first
+                                    # design for the same mesh to 4 digits (docs/method.md)
     snap: bool = True               # snap periodic and sliding nodes exactly after smoothing
     repair: bool = True             # raise cells left just below min_quality (morph/repair.py)
     anchor: bool = True             # subtract the base mesh's own residual: the base is a fixed point
@@ -255,6 +256,7 @@ class Morpher:
         cells = self.mesh.cells
         act = np.ones(units.n_units, dtype=np.uint8) if active is None else active
         refused = np.zeros(units.n_units, dtype=np.uint8)
+        star_ok = np.zeros(units.n_units, dtype=np.uint8)   # star found valid (stays so under eq. (8))
         stats = np.zeros(4)
         inverted = count_inverted(x, cells)
         best, since_best = inverted, 0
@@ -264,11 +266,11 @@ class Morpher:
                 constrained.sweep_coloured(x, cells, *ua, setup["w"], setup["l0"], setup["b"], act, nxt,
                                            o.omega, o.beta, o.tol, o.check, int(o.guard), o.max_halvings,
                                            o.guard_halvings, o.fade, o.poor, o.probe, refused, o.retry,
-                                           *setup["colours"], stats)
+                                           star_ok, *setup["colours"], stats)
             elif o.method == "constrained":
                 constrained.sweep(x, cells, *ua, setup["w"], setup["l0"], setup["b"], act, nxt, o.omega,
                                   o.beta, o.tol, o.check, int(o.guard), o.max_halvings, o.guard_halvings,
-                                  o.fade, o.poor, o.probe, refused, o.retry, stats)
+                                  o.fade, o.poor, o.probe, refused, o.retry, star_ok, stats)
             elif o.method == "laplace":
                 laplace.sweep(x, cells, *ua, setup["anchor"], act, nxt, o.omega, o.tol, stats)
             else:

@@ -294,7 +294,7 @@ class Predictor:
     """
 
     def __init__(self, mesh: Mesh, units: Units, chi: float = 1.0, gamma: float = 2.0,
-                 cg_maxiter: int = 30, solver: str = "auto", rtol: float = 1e-8, strain: float = 0.1,
+                 cg_maxiter: int = 30, solver: str = "auto", rtol: float = 1e-4, strain: float = 0.1,
                  rings: int = 6, restiffen_below: float | None = None):
         self.mesh = mesh
         self.restiffen_below = restiffen_below
