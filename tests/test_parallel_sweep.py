@@ -56,7 +56,7 @@ def _sweep_args(mesh):
     free = s["units"].u_nodes
     h = 2e-3
     x[free] += rng.uniform(-h, h, (len(free), 2))
-    head = (mesh.cells, *s["arrays"], s["w"], s["l0"], s["b"])
+    head = (*s["arrays"], s["w"], s["l0"], s["b"])
     n = s["units"].n_units
 
     def tail():

@@ -211,8 +211,8 @@ def _record_move(u, dx, rmean, tol, inv1, ue_ptr, ue_to, node_unit, nxt, refused
 
 
 @njit(cache=True)
-def _visit_units(x, cells, todo, start, stop, stride, ms, u_ptr, u_nodes, node_unit, ue_ptr, ue_from, ue_to,
-                 us_ptr, us_cell, us_loc, basis, ndof, ue_w, ue_l0, b, nxt, omega, beta, tol, check, guard,
+def _visit_units(x, todo, start, stop, stride, ms, u_ptr, u_nodes, node_unit, ue_ptr, ue_from, ue_to,
+                 us_ptr, us_verts, us_loc, basis, ndof, ue_w, ue_l0, b, nxt, omega, beta, tol, check, guard,
                  max_halvings, guard_halvings, fade, poor, probe, refused, retry, star_ok):
     """Visit the units todo[start:stop:stride] in that order; returns (moved, max rel move, d_inverted).
 
@@ -249,7 +249,7 @@ def _visit_units(x, cells, todo, start, stop, stride, ms, u_ptr, u_nodes, node_u
             # converged in a star found valid before: with the eq. (8) check no move (its own or a
             # neighbour's) inverts a valid cell, so the star is still valid and need not be gathered
             continue
-        inv0 = star_frame(x, cells, u, us_ptr, us_cell, us_loc, vol0, grad, fixed_l2, other, pos)
+        inv0 = star_frame(x, us_verts, u, us_ptr, us_loc, vol0, grad, fixed_l2, other, pos)
         if check and inv0 == 0:
             star_ok[u] = 1
         if inv0 == 0 and np.sqrt(step) <= tol * rmean:
@@ -316,7 +316,7 @@ def _visit_units(x, cells, todo, start, stop, stride, ms, u_ptr, u_nodes, node_u
                 for m in range(d):
                     dx[m] *= 0.5
         else:
-            inv1 = star_volumes(x, cells, u, us_ptr, us_cell, us_loc, dx, vol1)
+            inv1 = star_volumes(x, us_verts, u, us_ptr, us_loc, dx, vol1)
         if not accepted:
             if inv0 > 0:
                 flag_neighbours(u, ue_ptr, ue_to, node_unit, nxt)
@@ -333,13 +333,13 @@ def _visit_units(x, cells, todo, start, stop, stride, ms, u_ptr, u_nodes, node_u
 
 
 @njit(cache=True)
-def sweep(x, cells, u_ptr, u_nodes, node_unit, ue_ptr, ue_from, ue_to, us_ptr, us_cell, us_loc,
+def sweep(x, u_ptr, u_nodes, node_unit, ue_ptr, ue_from, ue_to, us_ptr, us_verts, us_loc,
           basis, ndof, ue_w, ue_l0, b, act, nxt, omega, beta, tol, check, guard, max_halvings,
           guard_halvings, fade, poor, probe, refused, retry, star_ok, stats):
     """One Gauss-Seidel sweep over the active units.  stats <- [visited, moved, max rel move, d_inverted]."""
     todo = np.flatnonzero(act)
-    moved, maxrel, dinv = _visit_units(x, cells, todo, 0, todo.shape[0], 1, max_star_size(us_ptr), u_ptr,
-                                       u_nodes, node_unit, ue_ptr, ue_from, ue_to, us_ptr, us_cell, us_loc,
+    moved, maxrel, dinv = _visit_units(x, todo, 0, todo.shape[0], 1, max_star_size(us_ptr), u_ptr,
+                                       u_nodes, node_unit, ue_ptr, ue_from, ue_to, us_ptr, us_verts, us_loc,
                                        basis, ndof, ue_w, ue_l0, b, nxt, omega, beta, tol, check, guard,
                                        max_halvings, guard_halvings, fade, poor, probe, refused, retry,
                                        star_ok)
@@ -366,7 +366,7 @@ _MIN_PARALLEL = 64
 
 
 @njit(parallel=True, cache=True)
-def sweep_coloured(x, cells, u_ptr, u_nodes, node_unit, ue_ptr, ue_from, ue_to, us_ptr, us_cell, us_loc,
+def sweep_coloured(x, u_ptr, u_nodes, node_unit, ue_ptr, ue_from, ue_to, us_ptr, us_verts, us_loc,
                    basis, ndof, ue_w, ue_l0, b, act, nxt, omega, beta, tol, check, guard, max_halvings,
                    guard_halvings, fade, poor, probe, refused, retry, star_ok, col_ptr, col_units, stats):
     """One multicolour Gauss-Seidel sweep: colours in order, the active units of a colour in parallel.
@@ -394,8 +394,8 @@ def sweep_coloured(x, cells, u_ptr, u_nodes, node_unit, ue_ptr, ue_from, ue_to, 
         c_rel = np.zeros(nch)
         c_dinv = np.zeros(nch, dtype=np.int64)
         for ch in prange(nch):
-            mv, rel, di = _visit_units(x, cells, todo, ch, n, nch, ms, u_ptr, u_nodes, node_unit, ue_ptr,
-                                       ue_from, ue_to, us_ptr, us_cell, us_loc, basis, ndof, ue_w, ue_l0, b,
+            mv, rel, di = _visit_units(x, todo, ch, n, nch, ms, u_ptr, u_nodes, node_unit, ue_ptr,
+                                       ue_from, ue_to, us_ptr, us_verts, us_loc, basis, ndof, ue_w, ue_l0, b,
                                        nxt, omega, beta, tol, check, guard, max_halvings, guard_halvings,
                                        fade, poor, probe, refused, retry, star_ok)
             c_moved[ch] = mv

@@ -263,18 +263,18 @@ class Morpher:
         for sweep in range(1, o.max_sweeps + 1):
             nxt = np.zeros(units.n_units, dtype=np.uint8)
             if o.method == "constrained" and o.parallel and setup.get("colours") is not None:
-                constrained.sweep_coloured(x, cells, *ua, setup["w"], setup["l0"], setup["b"], act, nxt,
+                constrained.sweep_coloured(x, *ua, setup["w"], setup["l0"], setup["b"], act, nxt,
                                            o.omega, o.beta, o.tol, o.check, int(o.guard), o.max_halvings,
                                            o.guard_halvings, o.fade, o.poor, o.probe, refused, o.retry,
                                            star_ok, *setup["colours"], stats)
             elif o.method == "constrained":
-                constrained.sweep(x, cells, *ua, setup["w"], setup["l0"], setup["b"], act, nxt, o.omega,
+                constrained.sweep(x, *ua, setup["w"], setup["l0"], setup["b"], act, nxt, o.omega,
                                   o.beta, o.tol, o.check, int(o.guard), o.max_halvings, o.guard_halvings,
                                   o.fade, o.poor, o.probe, refused, o.retry, star_ok, stats)
             elif o.method == "laplace":
-                laplace.sweep(x, cells, *ua, setup["anchor"], act, nxt, o.omega, o.tol, stats)
+                laplace.sweep(x, *ua, setup["anchor"], act, nxt, o.omega, o.tol, stats)
             else:
-                smart.sweep(x, cells, *ua, setup["anchor"], act, nxt, o.omega, o.tol, stats)
+                smart.sweep(x, *ua, setup["anchor"], act, nxt, o.omega, o.tol, stats)
             inverted += int(stats[3])
             history.append(inverted)
             if progress is not None:

@@ -127,11 +127,11 @@ def project(u, dx, basis, ndof):
 
 
 @njit(cache=True)
-def star_volumes(x, cells, u, us_ptr, us_cell, us_loc, dx, out):
+def star_volumes(x, us_verts, u, us_ptr, us_loc, dx, out):
     """Signed volumes of unit u's star cells with the unit moved by dx; returns #inverted."""
     inv = 0
     for k in range(us_ptr[u], us_ptr[u + 1]):
-        v = cell_volume(x, cells, us_cell[k], us_loc[k], dx)
+        v = cell_volume(x, us_verts, k, us_loc[k], dx)
         out[k - us_ptr[u]] = v
         if v <= 0.0:
             inv += 1
@@ -139,17 +139,17 @@ def star_volumes(x, cells, u, us_ptr, us_cell, us_loc, dx, out):
 
 
 @njit(cache=True)
-def star_min_quality(x, cells, u, us_ptr, us_cell, us_loc, dx):
-    return star_quality(x, cells, u, us_ptr, us_cell, us_loc, dx)[0]
+def star_min_quality(x, us_verts, u, us_ptr, us_loc, dx):
+    return star_quality(x, us_verts, u, us_ptr, us_loc, dx)[0]
 
 
 @njit(cache=True)
-def star_quality(x, cells, u, us_ptr, us_cell, us_loc, dx):
+def star_quality(x, us_verts, u, us_ptr, us_loc, dx):
     """(minimum, sum) of the mean-ratio quality over unit u's star with the unit moved by dx."""
     q = np.inf
     s = 0.0
     for k in range(us_ptr[u], us_ptr[u + 1]):
-        qc = cell_quality(x, cells, us_cell[k], us_loc[k], dx)
+        qc = cell_quality(x, us_verts, k, us_loc[k], dx)
         s += qc
         if qc < q:
             q = qc
@@ -230,17 +230,17 @@ def qualities(x, cells):
 # of gathering d + 1 vertices per cell from the whole mesh again.
 
 @njit(cache=True)
-def star_frame(x, cells, u, us_ptr, us_cell, us_loc, vol0, grad, fixed_l2, other, pos):
+def star_frame(x, us_verts, u, us_ptr, us_loc, vol0, grad, fixed_l2, other, pos):
     """Gather unit u's star (see above) into the frame arrays; returns the number inverted."""
     d = x.shape[1]
     lo = us_ptr[u]
     inv = 0
     for t in range(us_ptr[u + 1] - lo):
-        c = us_cell[lo + t]
+        c = lo + t
         loc = us_loc[lo + t]
         j = 0
         for a in range(d + 1):
-            node = cells[c, a]
+            node = us_verts[c, a]
             if a == loc:
                 for m in range(d):
                     pos[t, m] = x[node, m]
@@ -256,9 +256,9 @@ def star_frame(x, cells, u, us_ptr, us_cell, us_loc, vol0, grad, fixed_l2, other
                     s += e * e
         fixed_l2[t] = s
         # the cofactors of the volume (cell_volume's determinant) for each vertex
-        v0, v1 = cells[c, 0], cells[c, 1]
+        v0, v1 = us_verts[c, 0], us_verts[c, 1]
         if d == 2:
-            v2 = cells[c, 2]
+            v2 = us_verts[c, 2]
             ax, ay = x[v1, 0] - x[v0, 0], x[v1, 1] - x[v0, 1]
             bx, by = x[v2, 0] - x[v0, 0], x[v2, 1] - x[v0, 1]
             vol = ax * by - ay * bx
@@ -269,7 +269,7 @@ def star_frame(x, cells, u, us_ptr, us_cell, us_loc, vol0, grad, fixed_l2, other
             else:
                 grad[t, 0], grad[t, 1] = ay - by, bx - ax
         else:
-            v2, v3 = cells[c, 2], cells[c, 3]
+            v2, v3 = us_verts[c, 2], us_verts[c, 3]
             ax, ay, az = x[v1, 0] - x[v0, 0], x[v1, 1] - x[v0, 1], x[v1, 2] - x[v0, 2]
             bx, by, bz = x[v2, 0] - x[v0, 0], x[v2, 1] - x[v0, 1], x[v2, 2] - x[v0, 2]
             cx, cy, cz = x[v3, 0] - x[v0, 0], x[v3, 1] - x[v0, 1], x[v3, 2] - x[v0, 2]
