@@ -36,17 +36,19 @@ def test_compiled_gradients_and_element_matrices_match_numpy(d):
     np.testing.assert_allclose(em.sum(axis=2), 0.0, atol=1e-9 * np.abs(em).max())
 
 
-def test_compiled_csr_assembly_equals_the_coo_sum(naca_mesh):
+def test_compiled_assembly_equals_the_coo_sum_of_element_matrices(naca_mesh):
     from conftest import ELBOW
     from warp_opt.io import read_mesh
     elbow = read_mesh(ELBOW)          # tetrahedra, every one stored with negative volume
     for mesh in (naca_mesh, elbow):
         top, cells, n = mesh.topology, mesh.cells, mesh.n_nodes
-        grads, vol, _ = _gradients(mesh.points, cells)
-        values = fem.element_matrices(grads, vol, np.random.default_rng(0).random(len(cells)) + 0.5)
+        grads, vol, det = _gradients(mesh.points, cells)
+        assert np.array_equal(fem.determinants(mesh.points, cells), det)
+        kcell = np.random.default_rng(0).random(len(cells)) + 0.5
+        values = fem.element_matrices(grads, vol, kcell)
         indptr, indices = fem.laplace_pattern(top.node_ptr, top.node_adj)
-        a = sp.csr_matrix((fem.assemble_csr(cells, values, top.cell_ptr, top.cell_idx, top.cell_loc, indptr,
-                                            indices), indices, indptr), shape=(n, n))
+        a = sp.csr_matrix((fem.assemble_laplace(mesh.points, cells, kcell, top.cell_ptr, top.cell_idx,
+                                                top.cell_loc, indptr, indices), indices, indptr), shape=(n, n))
         k = cells.shape[1]
         ref = sp.csr_matrix((values, (np.repeat(cells, k, axis=1).ravel(), np.tile(cells, (1, k)).ravel())),
                             shape=(n, n))

@@ -120,30 +120,79 @@ def laplace_pattern(node_ptr, node_adj):
 
 
 @njit(cache=True, parallel=True)
-def assemble_csr(cells, values, cell_ptr, cell_idx, cell_loc, indptr, indices):
-    """The data of the CSR matrix (pattern indptr, indices) summed from flattened element matrices.
+def determinants(points, cells):
+    """Signed determinants (2A, 6V) of every cell, in parallel (volumes only: no gradients)."""
+    m_cells = cells.shape[0]
+    d = points.shape[1]
+    dets = np.empty(m_cells)
+    for c in prange(m_cells):
+        jac = np.empty((d, d))
+        dets[c] = _jacobian(points, cells, c, jac)
+    return dets
 
-    Row by row through the node -> cell incidence, in parallel and without the sort and
-    duplicate summation of a COO conversion (0.58 s of the 1.2 M-tet duct's set-up); every row
-    adds its entries in incidence order, so the result does not depend on the threads."""
+
+@njit(cache=True)
+def _normals(points, cells, c, nrm):
+    """|det| grad(N_b) for every vertex b of cell c into nrm (d+1, d) (the facet normals scaled by
+    the facet's measure); returns det (2A, 6V)."""
+    d = points.shape[1]
+    v0, v1, v2 = cells[c, 0], cells[c, 1], cells[c, 2]
+    if d == 2:
+        ax, ay = points[v1, 0] - points[v0, 0], points[v1, 1] - points[v0, 1]
+        bx, by = points[v2, 0] - points[v0, 0], points[v2, 1] - points[v0, 1]
+        det = ax * by - ay * bx
+        nrm[1, 0], nrm[1, 1] = by, -bx
+        nrm[2, 0], nrm[2, 1] = -ay, ax
+    else:
+        v3 = cells[c, 3]
+        ax, ay, az = points[v1, 0] - points[v0, 0], points[v1, 1] - points[v0, 1], points[v1, 2] - points[v0, 2]
+        bx, by, bz = points[v2, 0] - points[v0, 0], points[v2, 1] - points[v0, 1], points[v2, 2] - points[v0, 2]
+        cx, cy, cz = points[v3, 0] - points[v0, 0], points[v3, 1] - points[v0, 1], points[v3, 2] - points[v0, 2]
+        nrm[1, 0], nrm[1, 1], nrm[1, 2] = by * cz - bz * cy, bz * cx - bx * cz, bx * cy - by * cx   # b x c
+        nrm[2, 0], nrm[2, 1], nrm[2, 2] = cy * az - cz * ay, cz * ax - cx * az, cx * ay - cy * ax   # c x a
+        nrm[3, 0], nrm[3, 1], nrm[3, 2] = ay * bz - az * by, az * bx - ax * bz, ax * by - ay * bx   # a x b
+        det = ax * nrm[1, 0] + ay * nrm[1, 1] + az * nrm[1, 2]
+    for m in range(d):
+        s = 0.0
+        for b in range(1, d + 1):
+            s += nrm[b, m]
+        nrm[0, m] = -s
+    return det
+
+
+@njit(cache=True, parallel=True)
+def assemble_laplace(points, cells, kcell, cell_ptr, cell_idx, cell_loc, indptr, indices):
+    """The data of the P1 matrix sum_e k_e V_e grad(N_a) . grad(N_b) on the CSR pattern (indptr,
+    indices), row by row through the node -> cell incidence, in parallel.
+
+    grad(N_b) = n_b / det with n_b the cofactor (scaled facet normal) of vertex b, so an entry is
+    k_e n_a . n_b / (d! |det|).  Each row computes its cells' cofactors itself (every cell d+1
+    times) rather than reading stored element matrices: on the 1.2 M-tetrahedron duct those were
+    150 MB read in random order (set-up: 0.29 s for the assembly plus 0.20 s for the gradients
+    and element matrices before, 0.1 s now).  Every row sums in incidence order: the result does
+    not depend on the threads."""
     n = indptr.shape[0] - 1
     k = cells.shape[1]
+    d = k - 1
+    fact = 2.0 if d == 2 else 6.0
     data = np.zeros(indptr[n])
     for i in prange(n):
+        nrm = np.empty((k, d))
         lo, hi = indptr[i], indptr[i + 1]
         for t in range(cell_ptr[i], cell_ptr[i + 1]):
             c = cell_idx[t]
             a = cell_loc[t]
-            base = (c * k + a) * k
+            det = _normals(points, cells, c, nrm)
+            w = kcell[c] / (fact * abs(det))
             for b in range(k):
+                s = 0.0
+                for m in range(d):
+                    s += nrm[a, m] * nrm[b, m]
                 j = cells[c, b]
-                # binary search of column j in the sorted row
-                l, r = lo, hi - 1
-                while l < r:
-                    mid = (l + r) // 2
-                    if indices[mid] < j:
-                        l = mid + 1
-                    else:
-                        r = mid
-                data[l] += values[base + b]
+                # column j's place in the sorted row: a branch-free count over the row's ~15
+                # entries (a binary search's unpredictable branches cost twice as much)
+                l = lo
+                for p in range(lo, hi):
+                    l += indices[p] < j
+                data[l] += w * s
     return data

@@ -315,11 +315,11 @@ class Predictor:
             raise ValueError(f"unknown predictor solver '{solver}' (auto, lu, amg)")
         self.solver = solver
         self.stats = {"solves": 0, "cg_iterations": 0, "factorisations": 0}
-        grads, vol, det = _gradients(mesh.points, mesh.cells)
-        self.vol0 = vol
+        det = fem.determinants(mesh.points, mesh.cells)
+        self.vol0 = vol = np.abs(det) / (2.0 if d == 2 else 6.0)
         self.sign0 = np.sign(det)
         self.base_k = (vol.mean() / vol) ** chi
-        self.k0 = self._assemble(grads, vol, self.base_k)         # scalar (N, N)
+        self.k0 = self._assemble(self.base_k)                     # scalar (N, N)
         free = self._axis_freedoms(units)
         self.coupled = free is None
         self.blocks: list[_Block] = []
@@ -382,11 +382,11 @@ class Predictor:
         return ml.aspreconditioner(cycle="V")
 
     # -- assembly ------------------------------------------------------------------
-    def _assemble(self, grads, vol, kcell) -> sp.csr_matrix:
+    def _assemble(self, kcell) -> sp.csr_matrix:
         top = self.mesh.topology
         indptr, indices = fem.laplace_pattern(top.node_ptr, top.node_adj)
-        data = fem.assemble_csr(self.mesh.cells, fem.element_matrices(grads, vol, kcell), top.cell_ptr,
-                                top.cell_idx, top.cell_loc, indptr, indices)
+        data = fem.assemble_laplace(self.mesh.points, self.mesh.cells, np.ascontiguousarray(kcell, dtype=float),
+                                    top.cell_ptr, top.cell_idx, top.cell_loc, indptr, indices)
         n = self.mesh.n_nodes
         return sp.csr_matrix((data, indices, indptr), shape=(n, n))
 
@@ -480,8 +480,9 @@ class Predictor:
         if self.gamma == 0:
             return
         mesh = self.mesh
-        grads, vol, det = _gradients(mesh.points + u, mesh.cells, fallback=mesh.points)
-        ratio = np.where(det * self.sign0 > 0, vol / self.vol0, 0.0)
+        # volumes only (a cell the linear solution collapses has ratio ~0: it is squeezed)
+        det = fem.determinants(mesh.points + u, mesh.cells)
+        ratio = np.where(det * self.sign0 > 0, np.abs(det) / (self.vol0 * (2.0 if self.dim == 2 else 6.0)), 0.0)
         self.stats["linear_min_ratio"] = float(ratio.min())
         self.stats["linear_inverted"] = int(np.count_nonzero(ratio <= 0))
         if self.restiffen_below is not None and ratio.min() > self.restiffen_below:
