@@ -147,7 +147,6 @@ class Treatment:
         d, n = mesh.dim, mesh.n_nodes
         for name in self.groups:
             mesh.group(name)  # raises a clear error for an unknown group
-        normals: dict[int, list[np.ndarray]] = {}        # sliding nodes only (a list per node: 0.06 s at 160k)
         fixed = np.zeros(n, dtype=bool)
         fixed[mesh.topology.boundary_nodes] = self.default == FIXED
         planes = []
@@ -163,8 +162,6 @@ class Treatment:
                     raise InputError(f"group '{name}' cannot slide: its nodes are not on one plane"
                                      + (" (line)" if d == 2 else ""))
                 planes.append((nodes, normal, float(mesh.points[nodes[0]] @ normal)))
-                for i in nodes:
-                    normals.setdefault(int(i), []).append(normal)
         # a node stays fixed if any group holding it is fixed, or if it has a prescribed motion
         for name, kind in kinds.items():
             if kind == FIXED:
@@ -183,21 +180,30 @@ class Treatment:
         interior = np.flatnonzero(~fixed & ~mesh.topology.is_boundary)
         node_unit[interior] = np.arange(len(interior))
         bases = [np.broadcast_to(np.eye(d), (len(interior), d, d))]
-        # freed boundary nodes: freedoms intersected over the groups of every copy
+        # freed boundary nodes: freedoms intersected over the planes of every copy.  A unit's basis
+        # depends only on which planes its copies lie on, so it is computed once per such set
+        # (an SVD per node took 0.11 s for the 8 000 sliding nodes of a 1.2 M-tetrahedron duct).
         free_b = np.flatnonzero(~fixed & mesh.topology.is_boundary)
-        copies: dict[int, list[int]] = {}
-        for i in free_b:
-            copies.setdefault(int(rep[i]), []).append(int(i))
-        next_unit = len(interior)
-        for r, members in copies.items():
-            basis = _null_space([v for m in members for v in normals.get(m, ())], d)
-            if len(basis) == 0:
-                continue
-            node_unit[members] = next_unit
-            full = np.zeros((1, d, d))
-            full[0, :len(basis)] = basis
-            bases.append(full)
-            next_unit += 1
+        reps, first, inverse = np.unique(rep[free_b], return_index=True, return_inverse=True)
+        on_plane = np.zeros((len(reps), len(planes)), dtype=bool)
+        for g, (nodes, _, _) in enumerate(planes):
+            hit = np.isin(free_b, nodes)
+            on_plane[inverse[hit], g] = True
+        sets, which = np.unique(on_plane, axis=0, return_inverse=True)
+        which = np.asarray(which).ravel()
+        set_basis = np.zeros((len(sets), d, d))
+        set_rank = np.zeros(len(sets), dtype=np.int64)
+        for k, row in enumerate(sets):
+            basis = _null_space([planes[g][1] for g in np.flatnonzero(row)], d)
+            set_basis[k, :len(basis)] = basis
+            set_rank[k] = len(basis)
+        # units numbered in the order of their first copy; a unit with no freedom left stays fixed
+        order = np.argsort(first, kind="stable")
+        order = order[set_rank[which[order]] > 0]
+        unit_of = np.full(len(reps), -1, dtype=np.int64)
+        unit_of[order] = len(interior) + np.arange(len(order))
+        node_unit[free_b] = unit_of[inverse]
+        bases.append(set_basis[which[order]])
         return node_unit, np.ascontiguousarray(np.concatenate(bases)), planes
 
 
