@@ -90,6 +90,6 @@ def build_units(topology: Topology, node_unit: np.ndarray, basis: np.ndarray) ->
     # each star's cells copied out in visiting order: a sweep reads a unit's star as one
     # contiguous block instead of one random row of the cell array per cell (3D, 1.2 M tetrahedra,
     # in the sweep's colour order: 1.9 -> 0.5 us per star gathered; 48 bytes per tetrahedron)
-    us_verts = np.ascontiguousarray(topology.cells[us_cell], dtype=np.int32)
+    us_verts = np.take(topology.cells.astype(np.int32), us_cell, axis=0)   # (fancy indexing: 8x slower)
     return Units(u_ptr, u_nodes, node_unit, ue_ptr, ue_from.astype(np.int64), ue_to.astype(np.int64),
                  us_ptr, us_verts, us_loc.astype(np.int64), basis, ndof)
