@@ -203,3 +203,14 @@ def test_over_relaxation_only_where_eq8_guards_it():
     assert MorphOptions(check=False).omega == 1.0
     assert MorphOptions(method="laplace").omega == 1.0
     assert MorphOptions(omega=0.7).omega == 0.7
+
+
+def test_pattern_slots_equal_numpy_unique_of_row_major_keys():
+    rng = np.random.default_rng(3)
+    for n in (1, 7, 50):
+        rows = rng.integers(0, n, 400)
+        cols = rng.integers(0, n, 400)
+        slot, indptr, indices = fem.pattern_slots(rows, cols, n)
+        uniq, ref = np.unique(rows * n + cols, return_inverse=True)
+        assert np.array_equal(slot, ref.ravel()) and np.array_equal(indices, uniq % n)
+        assert np.array_equal(indptr, np.concatenate([[0], np.cumsum(np.bincount(uniq // n, minlength=n))]))

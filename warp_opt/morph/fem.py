@@ -196,3 +196,50 @@ def assemble_laplace(points, cells, kcell, cell_ptr, cell_idx, cell_loc, indptr,
                     l += indices[p] < j
                 data[l] += w * s
     return data
+
+
+@njit(cache=True)
+def pattern_slots(rows, cols, n):
+    """The CSR pattern of the (row, col) pairs (n rows) and each pair's slot in it.
+
+    Equal to np.unique of the row-major keys (sorted columns per row), in linear time: the pairs
+    are bucketed by row, and each row's few columns sorted by insertion.  Returns (slot, indptr,
+    indices)."""
+    m = rows.shape[0]
+    count = np.zeros(n + 1, dtype=np.int64)
+    for e in range(m):
+        count[rows[e] + 1] += 1
+    for i in range(n):
+        count[i + 1] += count[i]
+    order = np.empty(m, dtype=np.int64)
+    fill = count[:n].copy()
+    for e in range(m):
+        order[fill[rows[e]]] = e
+        fill[rows[e]] += 1
+    c = np.empty(m, dtype=cols.dtype)                 # the columns in row order (contiguous)
+    for a in range(m):
+        c[a] = cols[order[a]]
+    slot = np.empty(m, dtype=np.int64)
+    indptr = np.zeros(n + 1, dtype=np.int64)
+    indices = np.empty(m, dtype=np.int32)
+    nnz = 0
+    for i in range(n):
+        lo, hi = count[i], count[i + 1]
+        for a in range(lo + 1, hi):           # insertion sort of the row's pairs by column
+            e, ce = order[a], c[a]
+            b = a - 1
+            while b >= lo and c[b] > ce:
+                order[b + 1] = order[b]
+                c[b + 1] = c[b]
+                b -= 1
+            order[b + 1] = e
+            c[b + 1] = ce
+        last = -1
+        for a in range(lo, hi):
+            if c[a] != last:
+                indices[nnz] = c[a]
+                nnz += 1
+                last = c[a]
+            slot[order[a]] = nnz - 1
+        indptr[i + 1] = nnz
+    return slot, indptr, indices[:nnz].copy()

@@ -217,13 +217,12 @@ class _Block:
         ur, uc = unk[rows], unk[cols]
         inner = np.flatnonzero((ur >= 0) & (uc >= 0))
         nl = self.pl.shape[1]
-        keys = ur[inner] * nl + uc[inner]
-        uniq, slot = np.unique(keys, return_inverse=True)
+        # (np.unique of row-major keys gives the same, in 0.35 s instead of 0.05 s for the region
+        # of the 659 000-node cascade)
+        slot, indptr, indices = fem.pattern_slots(ur[inner], uc[inner], nl)
         couple = np.flatnonzero((ur >= 0) & (uc < 0))
         self.pattern = {
-            "inner": inner, "slot": slot.ravel(), "nnz": len(uniq),
-            "indptr": np.concatenate([[0], np.cumsum(np.bincount(uniq // nl, minlength=nl))]),
-            "indices": (uniq % nl).astype(np.int32),
+            "inner": inner, "slot": slot, "nnz": len(indices), "indptr": indptr, "indices": indices,
             "couple": couple, "couple_row": ur[couple], "couple_col": cols[couple], "n": nl}
 
     def solve_scalar(self, values: np.ndarray, cells: np.ndarray, known: np.ndarray) -> np.ndarray:
@@ -387,8 +386,14 @@ class Predictor:
         import pyamg
         # plain aggregation (smooth=None): its set-up skips the spectral-radius estimate,
         # 0.03 s against 1.8 s on a 30 000-unknown system, for 23 CG iterations instead of 15
+        # one forward Gauss-Seidel sweep before the coarse correction and one backward after it
+        # (a symmetric V-cycle, as CG needs) instead of pyamg's default symmetric sweep on both
+        # sides: 15 iterations instead of 12, each cheaper: the 1.2 M-tetrahedron duct's first
+        # design 2.38 -> 2.22 s, the second 1.93 -> 1.81 s (set-up excluded), the same mesh
         ml = pyamg.smoothed_aggregation_solver(a.tocsr(), symmetry="hermitian", smooth=None, max_coarse=300,
-                                               coarse_solver="splu")
+                                               coarse_solver="splu",
+                                               presmoother=("gauss_seidel", {"sweep": "forward"}),
+                                               postsmoother=("gauss_seidel", {"sweep": "backward"}))
         return ml.aspreconditioner(cycle="V")
 
     # -- assembly ------------------------------------------------------------------

@@ -11,6 +11,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
 from ..mesh import Topology
 
@@ -52,10 +53,22 @@ class Units:
                 self.us_ptr, self.us_verts, self.us_loc, self.basis, self.ndof)
 
 
+@njit(cache=True)
+def _stable_order(keys, ptr):
+    """The stable sort order of keys in [0, len(ptr) - 1) given their CSR pointer: a counting
+    sort, linear in len(keys) (numpy's stable argsort of int64 is a merge sort)."""
+    fill = ptr[:-1].copy()
+    order = np.empty(keys.shape[0], dtype=np.int64)
+    for i in range(keys.shape[0]):
+        order[fill[keys[i]]] = i
+        fill[keys[i]] += 1
+    return order
+
+
 def _group(keys: np.ndarray, values: list[np.ndarray], n_groups: int):
     """Sort values by key (stable) and return the CSR pointer and the sorted values."""
-    order = np.argsort(keys, kind="stable")
     ptr = np.concatenate([[0], np.cumsum(np.bincount(keys, minlength=n_groups))]).astype(np.int64)
+    order = _stable_order(np.ascontiguousarray(keys, dtype=np.int64), ptr)
     return ptr, [np.ascontiguousarray(v[order]) for v in values]
 
 
