@@ -46,7 +46,7 @@ import os
 import numpy as np
 from numba import njit, prange
 
-from .kernels import (apply_move, edge_stats, edge_length, flag_neighbours, frame_check, frame_quality,
+from .kernels import (apply_move, flag_neighbours, frame_check, frame_quality,
                       max_star_size, project, relative_move, star_frame, star_volumes)
 
 
@@ -69,22 +69,46 @@ def _direction(x, u, ue_ptr, ue_from, ue_to, ue_w, out, phi=1.0):
 
 
 @njit(cache=True)
-def _anchor_strength(x, u, ue_ptr, ue_from, ue_to, ue_l0, fade):
-    """phi = exp(-(strain / fade)^2), strain = mean |l / l0 - 1| over the unit's edges.
+def _unit_edges(x, u, ue_ptr, ue_from, ue_to, ue_w, ue_l0, fade, v, vec, length):
+    """One pass over unit u's edges for a visit: (r_min, r_mean, phi), and v = _direction(..., phi)
+    with the same arithmetic (the same bits).  Each edge is gathered and its length taken once
+    (vec, length: scratch of the largest unit's edge count).
 
-    1 where the star kept its base shape (the anchored, base-preserving scheme), -> 0
-    where the morph deformed it (free smoothing with the paper's 1/n weights, which
-    recovers quality).  fade = 0 keeps the anchor everywhere."""
-    if fade <= 0.0:
-        return 1.0
+    phi = exp(-(strain / fade)^2), strain = mean |l / l0 - 1| over the unit's edges: 1 where the
+    star kept its base shape (the anchored, base-preserving scheme), -> 0 where the morph
+    deformed it (free smoothing with the paper's 1/n weights, which recovers quality).
+    fade = 0 keeps the anchor everywhere."""
+    d = x.shape[1]
+    lo, hi = ue_ptr[u], ue_ptr[u + 1]
+    n = hi - lo
+    rmin = np.inf
+    rsum = 0.0
     s = 0.0
-    n = 0
-    for k in range(ue_ptr[u], ue_ptr[u + 1]):
-        if ue_l0[k] > 0.0:
-            s += abs(edge_length(x, ue_from[k], ue_to[k]) / ue_l0[k] - 1.0)
-            n += 1
-    strain = s / max(n, 1)
-    return np.exp(-(strain / fade) ** 2)
+    ns = 0
+    for k in range(lo, hi):
+        l2 = 0.0
+        for m in range(d):
+            t = x[ue_to[k], m] - x[ue_from[k], m]
+            vec[k - lo, m] = t
+            l2 += t * t
+        ll = np.sqrt(l2)
+        length[k - lo] = ll
+        rsum += ll
+        if ll < rmin:
+            rmin = ll
+        if fade > 0.0 and ue_l0[k] > 0.0:
+            s += abs(ll / ue_l0[k] - 1.0)
+            ns += 1
+    phi = 1.0 if fade <= 0.0 else np.exp(-((s / max(ns, 1)) / fade) ** 2)
+    for m in range(d):
+        v[m] = 0.0
+    for k in range(lo, hi):
+        ll = length[k - lo]
+        if ll > 0.0:
+            inv = (phi * ue_w[k] + (1.0 - phi) / n) / ll
+            for m in range(d):
+                v[m] += vec[k - lo, m] * inv
+    return rmin, rsum / max(n, 1), phi
 
 
 @njit(cache=True)
@@ -211,7 +235,7 @@ def _record_move(u, dx, rmean, tol, inv1, ue_ptr, ue_to, node_unit, nxt, refused
 
 
 @njit(cache=True)
-def _visit_units(x, todo, start, stop, stride, ms, u_ptr, u_nodes, node_unit, ue_ptr, ue_from, ue_to,
+def _visit_units(x, todo, start, stop, stride, ms, me, u_ptr, u_nodes, node_unit, ue_ptr, ue_from, ue_to,
                  us_ptr, us_verts, us_loc, basis, ndof, ue_w, ue_l0, b, nxt, omega, beta, tol, check, guard,
                  max_halvings, guard_halvings, fade, poor, probe, refused, retry, star_ok):
     """Visit the units todo[start:stop:stride] in that order; returns (moved, max rel move, d_inverted).
@@ -230,15 +254,16 @@ def _visit_units(x, todo, start, stop, stride, ms, u_ptr, u_nodes, node_unit, ue
     dx = np.empty(d)
     dxs = np.empty(d)
     v = np.empty(d)
+    evec = np.empty((me, d))
+    elen = np.empty(me)
     moved = 0
     maxrel = 0.0
     dinv = 0
     for i in range(start, stop, stride):
         u = todo[i]
-        rmin, rmean = edge_stats(x, u, ue_ptr, ue_from, ue_to)
+        # eqs. (1), (3), (4): the unit vectors' weighted sum, the shortest and mean edge
+        rmin, rmean, phi = _unit_edges(x, u, ue_ptr, ue_from, ue_to, ue_w, ue_l0, fade, v, evec, elen)
         r = max(rmin, beta * rmean)                          # eq. (4), with the r_min = 0 floor
-        phi = _anchor_strength(x, u, ue_ptr, ue_from, ue_to, ue_l0, fade)
-        _direction(x, u, ue_ptr, ue_from, ue_to, ue_w, v, phi)   # eqs. (1), (3)
         step = 0.0
         for m in range(d):
             dx[m] = omega * r * (v[m] - phi * b[u, m])       # eq. (2) on the shrunk polygon
@@ -338,7 +363,7 @@ def sweep(x, u_ptr, u_nodes, node_unit, ue_ptr, ue_from, ue_to, us_ptr, us_verts
           guard_halvings, fade, poor, probe, refused, retry, star_ok, stats):
     """One Gauss-Seidel sweep over the active units.  stats <- [visited, moved, max rel move, d_inverted]."""
     todo = np.flatnonzero(act)
-    moved, maxrel, dinv = _visit_units(x, todo, 0, todo.shape[0], 1, max_star_size(us_ptr), u_ptr,
+    moved, maxrel, dinv = _visit_units(x, todo, 0, todo.shape[0], 1, max_star_size(us_ptr), max_star_size(ue_ptr), u_ptr,
                                        u_nodes, node_unit, ue_ptr, ue_from, ue_to, us_ptr, us_verts, us_loc,
                                        basis, ndof, ue_w, ue_l0, b, nxt, omega, beta, tol, check, guard,
                                        max_halvings, guard_halvings, fade, poor, probe, refused, retry,
@@ -375,6 +400,7 @@ def sweep_coloured(x, u_ptr, u_nodes, node_unit, ue_ptr, ue_from, ue_to, us_ptr,
     sequential sweep in colour order: the result is independent of the thread count and
     scheduling.  stats as in :func:`sweep` (integer sums and a max: exact in any order)."""
     ms = max_star_size(us_ptr)
+    me = max_star_size(ue_ptr)
     todo = np.empty(col_units.shape[0], dtype=np.int64)
     visited = 0
     moved = 0
@@ -394,7 +420,7 @@ def sweep_coloured(x, u_ptr, u_nodes, node_unit, ue_ptr, ue_from, ue_to, us_ptr,
         c_rel = np.zeros(nch)
         c_dinv = np.zeros(nch, dtype=np.int64)
         for ch in prange(nch):
-            mv, rel, di = _visit_units(x, todo, ch, n, nch, ms, u_ptr, u_nodes, node_unit, ue_ptr,
+            mv, rel, di = _visit_units(x, todo, ch, n, nch, ms, me, u_ptr, u_nodes, node_unit, ue_ptr,
                                        ue_from, ue_to, us_ptr, us_verts, us_loc, basis, ndof, ue_w, ue_l0, b,
                                        nxt, omega, beta, tol, check, guard, max_halvings, guard_halvings,
                                        fade, poor, probe, refused, retry, star_ok)
