@@ -207,10 +207,13 @@ def test_over_relaxation_only_where_eq8_guards_it():
 
 def test_pattern_slots_equal_numpy_unique_of_row_major_keys():
     rng = np.random.default_rng(3)
-    for n in (1, 7, 50):
-        rows = rng.integers(0, n, 400)
-        cols = rng.integers(0, n, 400)
-        slot, indptr, indices = fem.pattern_slots(rows, cols, n)
-        uniq, ref = np.unique(rows * n + cols, return_inverse=True)
-        assert np.array_equal(slot, ref.ravel()) and np.array_equal(indices, uniq % n)
+    for n, k in ((1, 3), (7, 3), (50, 4)):
+        unk = rng.integers(-1, n, (60, k))
+        slot, indptr, indices = fem.pattern_slots(unk, n)
+        rows = np.repeat(unk, k, axis=1).ravel()
+        cols = np.tile(unk, (1, k)).ravel()
+        inner = (rows >= 0) & (cols >= 0)
+        uniq, ref = np.unique(rows[inner] * n + cols[inner], return_inverse=True)
+        assert np.array_equal(slot[inner], ref.ravel()) and np.all(slot[~inner] == -1)
+        assert np.array_equal(indices, uniq % n)
         assert np.array_equal(indptr, np.concatenate([[0], np.cumsum(np.bincount(uniq // n, minlength=n))]))

@@ -199,47 +199,66 @@ def assemble_laplace(points, cells, kcell, cell_ptr, cell_idx, cell_loc, indptr,
 
 
 @njit(cache=True)
-def pattern_slots(rows, cols, n):
-    """The CSR pattern of the (row, col) pairs (n rows) and each pair's slot in it.
+def pattern_slots(unk, n):
+    """The CSR pattern of the element matrices of cells whose vertices are the unknowns unk
+    (n_cells, d+1) (-1: not an unknown), and where each entry goes in it.
 
-    Equal to np.unique of the row-major keys (sorted columns per row), in linear time: the pairs
-    are bucketed by row, and each row's few columns sorted by insertion.  Returns (slot, indptr,
-    indices)."""
-    m = rows.shape[0]
+    Returns (slot, indptr, indices): slot (n_cells * (d+1)^2,) is the CSR position of entry
+    (cell, a, b) of the flattened element matrices (-1 where unk[cell, a] or unk[cell, b] is -1);
+    the columns of a row are sorted (np.unique of the row-major keys gives the same pattern).
+    Linear time: the (cell, a) rows are bucketed by unknown, and each row's columns found with a
+    marker array (np.unique took 0.35 s for the 659 000-node cascade's region)."""
+    m, k = unk.shape
     count = np.zeros(n + 1, dtype=np.int64)
-    for e in range(m):
-        count[rows[e] + 1] += 1
+    for c in range(m):
+        for a in range(k):
+            if unk[c, a] >= 0:
+                count[unk[c, a] + 1] += 1
     for i in range(n):
         count[i + 1] += count[i]
-    order = np.empty(m, dtype=np.int64)
+    blocks = np.empty(count[n], dtype=np.int64)          # (cell, a) rows grouped by unknown
     fill = count[:n].copy()
-    for e in range(m):
-        order[fill[rows[e]]] = e
-        fill[rows[e]] += 1
-    c = np.empty(m, dtype=cols.dtype)                 # the columns in row order (contiguous)
-    for a in range(m):
-        c[a] = cols[order[a]]
-    slot = np.empty(m, dtype=np.int64)
+    for c in range(m):
+        for a in range(k):
+            r = unk[c, a]
+            if r >= 0:
+                blocks[fill[r]] = c * k + a
+                fill[r] += 1
+    slot = np.full(m * k * k, -1, dtype=np.int64)
     indptr = np.zeros(n + 1, dtype=np.int64)
-    indices = np.empty(m, dtype=np.int32)
+    indices = np.empty(count[n] * k, dtype=np.int32)
+    marker = np.full(n, -1, dtype=np.int64)
+    cols = np.empty(count[n] * k, dtype=np.int64)
     nnz = 0
-    for i in range(n):
-        lo, hi = count[i], count[i + 1]
-        for a in range(lo + 1, hi):           # insertion sort of the row's pairs by column
-            e, ce = order[a], c[a]
+    for r in range(n):
+        nc = 0
+        for t in range(count[r], count[r + 1]):
+            c = blocks[t] // k
+            for b in range(k):
+                j = unk[c, b]
+                if j >= 0 and marker[j] < 0:
+                    marker[j] = 0
+                    cols[nc] = j
+                    nc += 1
+        for a in range(1, nc):                   # insertion sort of the row's few columns
+            j = cols[a]
             b = a - 1
-            while b >= lo and c[b] > ce:
-                order[b + 1] = order[b]
-                c[b + 1] = c[b]
+            while b >= 0 and cols[b] > j:
+                cols[b + 1] = cols[b]
                 b -= 1
-            order[b + 1] = e
-            c[b + 1] = ce
-        last = -1
-        for a in range(lo, hi):
-            if c[a] != last:
-                indices[nnz] = c[a]
-                nnz += 1
-                last = c[a]
-            slot[order[a]] = nnz - 1
-        indptr[i + 1] = nnz
+            cols[b + 1] = j
+        for a in range(nc):
+            marker[cols[a]] = nnz + a
+            indices[nnz + a] = cols[a]
+        for t in range(count[r], count[r + 1]):
+            e = blocks[t]
+            c = e // k
+            for b in range(k):
+                j = unk[c, b]
+                if j >= 0:
+                    slot[e * k + b] = marker[j]
+        for a in range(nc):
+            marker[cols[a]] = -1
+        nnz += nc
+        indptr[r + 1] = nnz
     return slot, indptr, indices[:nnz].copy()

@@ -217,9 +217,8 @@ class _Block:
         ur, uc = unk[rows], unk[cols]
         inner = np.flatnonzero((ur >= 0) & (uc >= 0))
         nl = self.pl.shape[1]
-        # (np.unique of row-major keys gives the same, in 0.35 s instead of 0.05 s for the region
-        # of the 659 000-node cascade)
-        slot, indptr, indices = fem.pattern_slots(ur[inner], uc[inner], nl)
+        slot, indptr, indices = fem.pattern_slots(unk[cells], nl)
+        slot = slot[inner]
         couple = np.flatnonzero((ur >= 0) & (uc < 0))
         self.pattern = {
             "inner": inner, "slot": slot, "nnz": len(indices), "indptr": indptr, "indices": indices,
