@@ -67,8 +67,8 @@ class MorphOptions:
     region_rings: int = 6           # ... than this (relative, or inverts it), grown by these layers
     restiffen_below: float | None = 0.7  # ... but only when the linear solution squeezes some cell below this
                                     # volume ratio (or inverts one); else the linear one is the predictor
-    cg_iterations: int = 30         # 3D: conjugate-gradient iterations per re-stiffened increment, then
-                                    # a new AMG hierarchy for it (which preconditions the next ones)
+    cg_iterations: int = 120        # 3D: at most this many conjugate-gradient iterations per solve (the
+                                    # base and every re-stiffened increment: 8-15 are usual)
     cg_rtol: float = 1e-4           # relative residual of every 3D conjugate-gradient solve (the base one
                                     # too): 1e-8 cost the 1.2 M-tetrahedron duct 0.9 s more per first
                                     # design for the same mesh to 4 digits (docs/method.md)

@@ -143,7 +143,7 @@ class _Block:
     The re-stiffened increments are solved on the block's *local* unknowns (those inside
     the strained region, see :meth:`Predictor.plan`): exactly in 2D (a numeric
     re-factorisation per increment), in 3D by conjugate gradients preconditioned with the
-    AMG hierarchy of the morph's first re-stiffened matrix."""
+    increment's own AMG hierarchy, from the previous increment's solution."""
 
     def __init__(self, owner: "Predictor", p: sp.csr_matrix, comps, k0: sp.csr_matrix):
         self.owner, self.p, self.pt, self.comps = owner, p.tocsr(), p.T.tocsr(), comps
@@ -186,7 +186,7 @@ class _Block:
         if self.lu0 is not None:
             return op.solve(rhs)
         guess = self.last_global if self.last_global is not None and self.last_global.shape == rhs.shape else None
-        sol, iterations, converged = o._pcg(op, self.a0, rhs, x0=guess, maxiter=4 * o.cg_maxiter)
+        sol, iterations, converged = o._pcg(op, self.a0, rhs, x0=guess, maxiter=o.cg_maxiter)
         o.stats["cg_iterations"] += iterations
         self.last_global = sol
         return sol
@@ -269,18 +269,14 @@ class _Block:
                 self.ref.refactor(a)
             sol = self.ref.solve(rhs)
         else:
-            sol = None
-            if self.ref is not None:
-                sol, iterations, converged = o._pcg(self.ref, a, rhs, x0=self.last)
-                o.stats["cg_iterations"] += iterations
-                sol = sol if converged else None
-            if sol is None:
-                # the first re-stiffened matrix of this morph, or one too far from it: its own AMG
-                # hierarchy, which then preconditions the later increments
-                o.stats["factorisations"] += 1
-                self.ref = o._amg(a)
-                sol, iterations, _ = o._pcg(self.ref, a, rhs, maxiter=4 * o.cg_maxiter)
-                o.stats["cg_iterations"] += iterations
+            # every increment's matrix gets its own AMG hierarchy (plain aggregation: cheap to
+            # build), and CG starts from the previous increment's solution.  Reusing the first
+            # increment's hierarchy made the later ones take 16 and 26 iterations instead of 12
+            # and 11 (wedge, 536 000 tetrahedra: 1.76 -> 1.56 s per design, the same mesh)
+            o.stats["factorisations"] += 1
+            self.ref = o._amg(a)
+            sol, iterations, _ = o._pcg(self.ref, a, rhs, x0=self.last, maxiter=o.cg_maxiter)
+            o.stats["cg_iterations"] += iterations
         self.last = sol
         return fixed + self.pl @ sol
 
@@ -303,7 +299,7 @@ class Predictor:
     """
 
     def __init__(self, mesh: Mesh, units: Units, chi: float = 1.0, gamma: float = 2.0,
-                 cg_maxiter: int = 30, solver: str = "auto", rtol: float = 1e-4, strain: float = 0.1,
+                 cg_maxiter: int = 120, solver: str = "auto", rtol: float = 1e-4, strain: float = 0.1,
                  rings: int = 6, restiffen_below: float | None = None):
         self.mesh = mesh
         self.restiffen_below = restiffen_below
