@@ -168,33 +168,34 @@ def assemble_laplace(points, cells, kcell, cell_ptr, cell_idx, cell_loc, indptr,
     grad(N_b) = n_b / det with n_b the cofactor (scaled facet normal) of vertex b, so an entry is
     k_e n_a . n_b / (d! |det|).  Each row computes its cells' cofactors itself (every cell d+1
     times) rather than reading stored element matrices: on the 1.2 M-tetrahedron duct those were
-    150 MB read in random order (set-up: 0.29 s for the assembly plus 0.20 s for the gradients
-    and element matrices before, 0.1 s now).  Every row sums in incidence order: the result does
+    150 MB read in random order.  A column's place in the row is looked up in a map filled per
+    row, not searched for.  Set-up there: 0.29 s for the assembly plus 0.20 s for the gradients
+    and element matrices before, 0.16 s now.  Every row sums in incidence order: the result does
     not depend on the threads."""
     n = indptr.shape[0] - 1
     k = cells.shape[1]
     d = k - 1
     fact = 2.0 if d == 2 else 6.0
     data = np.zeros(indptr[n])
-    for i in prange(n):
+    chunks = 16          # fixed (not the thread count): each row's sum is the same either way
+    for ch in prange(chunks):
         nrm = np.empty((k, d))
-        lo, hi = indptr[i], indptr[i + 1]
-        for t in range(cell_ptr[i], cell_ptr[i + 1]):
-            c = cell_idx[t]
-            a = cell_loc[t]
-            det = _normals(points, cells, c, nrm)
-            w = kcell[c] / (fact * abs(det))
-            for b in range(k):
-                s = 0.0
-                for m in range(d):
-                    s += nrm[a, m] * nrm[b, m]
-                j = cells[c, b]
-                # column j's place in the sorted row: a branch-free count over the row's ~15
-                # entries (a binary search's unpredictable branches cost twice as much)
-                l = lo
-                for p in range(lo, hi):
-                    l += indices[p] < j
-                data[l] += w * s
+        # where each column of the current row sits in it: every vertex of a cell at node i is a
+        # column of row i, so stale entries of earlier rows are never read
+        place = np.empty(points.shape[0], dtype=np.int64)
+        for i in range(ch * n // chunks, (ch + 1) * n // chunks):
+            for p in range(indptr[i], indptr[i + 1]):
+                place[indices[p]] = p
+            for t in range(cell_ptr[i], cell_ptr[i + 1]):
+                c = cell_idx[t]
+                a = cell_loc[t]
+                det = _normals(points, cells, c, nrm)
+                w = kcell[c] / (fact * abs(det))
+                for b in range(k):
+                    s = 0.0
+                    for m in range(d):
+                        s += nrm[a, m] * nrm[b, m]
+                    data[place[cells[c, b]]] += w * s
     return data
 
 
