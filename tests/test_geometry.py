@@ -450,6 +450,27 @@ def test_gap_circle_and_line():
     np.testing.assert_allclose(d, [1.0, 2.0], atol=1e-4)
 
 
+def test_gap_to_curve_equals_the_all_pairs_minimum():
+    """The pruned search measures only pairs that can beat the nearest vertices: the same
+    distance and the same closest points as measuring every pair (seeded random curves, wiggly
+    and crossing ones included)."""
+    from warp_opt.geometry.contour import segments
+    rng = np.random.default_rng(11)
+    for trial in range(40):
+        n, m = rng.integers(3, 60), rng.integers(2, 60)
+        t = np.sort(rng.uniform(0.0, 2.0 * np.pi, n))
+        radius = 1.0 + 0.3 * rng.uniform(-1.0, 1.0, n)
+        contour = np.stack([radius * np.cos(t), radius * np.sin(t)], axis=1)
+        curve = np.cumsum(rng.normal(0.0, 0.3, (m, 2)), axis=0) + rng.uniform(-2.0, 2.0, 2)
+        a1, b1 = segments(contour, True)
+        a2, b2 = segments(curve, False)
+        d, on_p, on_q = segment_distance(a1[:, None], b1[:, None], a2[None], b2[None])
+        i, j = np.unravel_index(np.argmin(d), d.shape)
+        gap = gap_to_curve(contour, curve)
+        assert gap.distance == d[i, j]
+        np.testing.assert_array_equal(gap.where, [on_p[i, j], on_q[i, j]])
+
+
 def test_neighbour_gap_circle():
     circle = _circle(400, r=1.0)
     gap = neighbour_gap(circle, pitch=3.0)

@@ -91,26 +91,24 @@ class _Factor:
             (a.indptr is self._pattern[0] and a.indices is self._pattern[1])      # a fixed scatter's
             or (np.array_equal(a.indptr, self._pattern[0]) and np.array_equal(a.indices, self._pattern[1])))
         if same:
-            if self._perm is None:
-                self._ldl.update(a)
-            else:
-                self._perm_a.data[:] = a.data[self._data_map]
-                self._ldl.update(self._perm_a)
+            self._upper.data[:] = a.data[self._take]
+            self._ldl.update(self._upper, upper=True)
             return
         self._pattern = (a.indptr, a.indices)
         self._perm = None
-        if a.shape[0] < self.RENUMBER_FROM:
-            self._ldl = _qdldl.Solver(a)
-            return
-        perm = reverse_cuthill_mckee(a, symmetric_mode=True).astype(np.int64)
-        # where each entry of the renumbered matrix comes from, for numeric-only updates
+        # tag: where each entry comes from in a.data (+1), carried through the renumbering
         tag = sp.csc_matrix((np.arange(1, a.nnz + 1, dtype=float), a.indices, a.indptr), shape=a.shape)
-        tag = tag[perm][:, perm].tocsc()
+        if a.shape[0] >= self.RENUMBER_FROM:
+            self._perm = reverse_cuthill_mckee(a, symmetric_mode=True).astype(np.int64)
+            tag = tag[self._perm][:, self._perm].tocsc()
+            tag.sort_indices()
+        # QDLDL factorises the upper triangle; given only that (upper=True) it skips its own
+        # scipy triu of the whole matrix on every update (1.2 ms per design of the optimisation case)
+        tag = sp.triu(tag, format="csc")
         tag.sort_indices()
-        self._data_map = tag.data.astype(np.int64) - 1
-        self._perm_a = sp.csc_matrix((a.data[self._data_map], tag.indices, tag.indptr), shape=a.shape)
-        self._perm = perm
-        self._ldl = _qdldl.Solver(self._perm_a)
+        self._take = tag.data.astype(np.int64) - 1
+        self._upper = sp.csc_matrix((a.data[self._take], tag.indices, tag.indptr), shape=a.shape)
+        self._ldl = _qdldl.Solver(self._upper, upper=True)
 
     def _solve1(self, b: np.ndarray) -> np.ndarray:
         if self._perm is None:
