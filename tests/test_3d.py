@@ -150,3 +150,24 @@ def test_duct_morph_equivariant_under_rotation_about_its_axis_and_scaling():
     assert r.valid
     err = np.abs(r.mesh.points - base @ rot.T * s).max() / (s * np.ptp(built.mesh.points))
     assert err <= 1e-12
+
+
+@pytest.mark.parametrize("name", ["duct3d", "wedge3d"])
+def test_a_3d_design_mesh_does_not_depend_on_the_design_morphed_before_it(name):
+    """Sweeps, parallel workers and resumed runs morph designs in different orders: the mesh of a
+    design must be the same whichever came before (bit for bit).  The conjugate gradients stop
+    at a loose tolerance, so a warm start from the previous design's solution would break this."""
+    from warp_opt import BoundaryMotion, Displace, Translate
+    built = build_case(coarse(name, 1.0 if name == "duct3d" else 0.6))
+    if name == "duct3d":
+        length = built.case.table("duct")["length"]
+        first, second = (_duct_motion(built.mesh, length, r, 0.0) for r in (1.8, 1.5))
+    else:
+        t = built.motion.motions[0]
+        first, second = BoundaryMotion([Translate(t.nodes, t.vector)]), BoundaryMotion([Translate(t.nodes, 0.6 * t.vector)])
+    m = Morpher(built.mesh, built.treatment)
+    m.morph(first)
+    after = m.morph(second)
+    alone = Morpher(built.mesh, built.treatment).morph(second)
+    assert after.valid and alone.valid
+    assert np.array_equal(after.mesh.points, alone.mesh.points)

@@ -217,3 +217,15 @@ def test_pattern_slots_equal_numpy_unique_of_row_major_keys():
         assert np.array_equal(slot[inner], ref.ravel()) and np.all(slot[~inner] == -1)
         assert np.array_equal(indices, uniq % n)
         assert np.array_equal(indptr, np.concatenate([[0], np.cumsum(np.bincount(uniq // n, minlength=n))]))
+
+
+def test_a_2d_design_mesh_does_not_depend_on_the_design_morphed_before_it(naca_mesh):
+    air = naca_mesh.group("airfoil").nodes
+    first = BoundaryMotion([Rotate(air, -15.0, np.array([0.25, 0.0]))])
+    second = BoundaryMotion([Rotate(air, 10.0, np.array([0.25, 0.0])), Translate(air, np.array([0.1, 0.05]))])
+    m = Morpher(naca_mesh)
+    m.morph(first)
+    after = m.morph(second)
+    alone = Morpher(naca_mesh).morph(second)
+    assert after.valid and alone.valid
+    assert np.array_equal(after.mesh.points, alone.mesh.points)

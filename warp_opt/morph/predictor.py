@@ -149,7 +149,6 @@ class _Block:
         self.a0 = (self.pt @ k0 @ self.p).tocsr()
         self.lu0 = None
         self.amg0 = None
-        self.last_global = None
         self._pc = self._reach = None
         self.reset()
 
@@ -183,10 +182,11 @@ class _Block:
         op = self._base_operator()
         if self.lu0 is not None:
             return op.solve(rhs)
-        guess = self.last_global if self.last_global is not None and self.last_global.shape == rhs.shape else None
-        sol, iterations, converged = o._pcg(op, self.a0, rhs, x0=guess, maxiter=o.cg_maxiter)
+        # from the preconditioned right-hand side, never from the previous design's solution: a
+        # warm start would make a design's mesh depend on the design morphed before it (by 2.6e-3
+        # of the duct's size at cg_rtol 1e-4), and sweeps and resumed runs must not
+        sol, iterations, converged = o._pcg(op, self.a0, rhs, maxiter=o.cg_maxiter)
         o.stats["cg_iterations"] += iterations
-        self.last_global = sol
         return sol
 
     def select(self, interior_rows: np.ndarray) -> int:
