@@ -316,15 +316,12 @@ def gap_to_curve(contour, curve, closed_curve: bool = False) -> Gap:
     # segments are at least |mid1 - mid2| - half1 - half2 apart, and the vertices lie on the
     # segments.  (All pairs took 12 ms per design for the optimisation case's blade and its
     # periodic copy; the same gap, the same tie-break: the first pair in (i, j) order.)
+    # (the bounding discs widened by half that distance each)
     bound = float(cKDTree(q).query(p)[0].min())
     mid1, half1 = _mid_half(a1, b1)
     mid2, half2 = _mid_half(a2, b2)
-    r = (half1.max() + half2.max() + bound) * (1.0 + 1e-9) + 1e-300
-    sdm = cKDTree(mid1).sparse_distance_matrix(cKDTree(mid2), r, output_type="ndarray")
-    keep = sdm["v"] <= (half1[sdm["i"]] + half2[sdm["j"]] + bound) * (1.0 + 1e-9) + 1e-300
-    i, j = sdm["i"][keep], sdm["j"][keep]
-    order = np.lexsort((j, i))
-    i, j = i[order], j[order]
+    pairs = _candidate_pairs(mid1, half1 + 0.5 * bound, mid2, half2 + 0.5 * bound)
+    i, j = pairs[np.lexsort((pairs[:, 1], pairs[:, 0]))].T
     d, on_p, on_q = segment_distance(a1[i], b1[i], a2[j], b2[j])
     k = int(np.argmin(d))
     return Gap(float(d[k]), np.stack([on_p[k], on_q[k]]))

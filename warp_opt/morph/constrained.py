@@ -241,8 +241,9 @@ def _visit_units(x, todo, start, stop, stride, ms, me, u_ptr, u_nodes, node_unit
     """Visit the units todo[start:stop:stride] in that order; returns (moved, max rel move, d_inverted).
 
     Writes only the visited units' copies in x, their own refused and star_ok flags, and 1s
-    into nxt: the parallel sweep relies on it.  A loop rather than one call per unit: calling a per-unit helper made the
-    sequential sweep 30 % slower (2D benchmark, 0.72 s against 0.55 s written out)."""
+    into nxt: the parallel sweep relies on it.  A loop rather than one call per unit: calling a
+    per-unit helper made the sequential sweep 30 % slower (2D benchmark, 0.72 s against 0.55 s
+    written out)."""
     d = x.shape[1]
     # scratch private to this call: the parallel sweep calls it once per work item
     vol0 = np.empty(ms)
@@ -363,9 +364,9 @@ def sweep(x, u_ptr, u_nodes, node_unit, ue_ptr, ue_from, ue_to, us_ptr, us_verts
           guard_halvings, fade, poor, probe, refused, retry, star_ok, stats):
     """One Gauss-Seidel sweep over the active units.  stats <- [visited, moved, max rel move, d_inverted]."""
     todo = np.flatnonzero(act)
-    moved, maxrel, dinv = _visit_units(x, todo, 0, todo.shape[0], 1, max_star_size(us_ptr), max_star_size(ue_ptr), u_ptr,
-                                       u_nodes, node_unit, ue_ptr, ue_from, ue_to, us_ptr, us_verts, us_loc,
-                                       basis, ndof, ue_w, ue_l0, b, nxt, omega, beta, tol, check, guard,
+    moved, maxrel, dinv = _visit_units(x, todo, 0, todo.shape[0], 1, max_star_size(us_ptr),
+                                       max_star_size(ue_ptr), u_ptr, u_nodes, node_unit, ue_ptr, ue_from,
+                                       ue_to, us_ptr, us_verts, us_loc, basis, ndof, ue_w, ue_l0, b, nxt, omega, beta, tol, check, guard,
                                        max_halvings, guard_halvings, fade, poor, probe, refused, retry,
                                        star_ok)
     stats[0] = todo.shape[0]

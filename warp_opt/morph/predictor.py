@@ -269,8 +269,8 @@ class _Block:
         else:
             # every increment's matrix gets its own AMG hierarchy (plain aggregation: cheap to
             # build), and CG starts from the previous increment's solution.  Reusing the first
-            # increment's hierarchy made the later ones take 16 and 26 iterations instead of 12
-            # and 11 (wedge, 536 000 tetrahedra: 1.76 -> 1.56 s per design, the same mesh)
+            # increment's hierarchy made the later ones take 16 and 26 iterations instead of 9 and
+            # 9 (wedge, 536 000 tetrahedra: 1.76 -> 1.47 s per design, the same mesh to 4 digits)
             o.stats["factorisations"] += 1
             self.ref = o._amg(a)
             sol, iterations, _ = o._pcg(self.ref, a, rhs, x0=self.last, maxiter=o.cg_maxiter)
