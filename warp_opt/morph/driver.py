@@ -211,11 +211,11 @@ class Morpher:
             # the paper's 1/n_i; with the anchor the base residual is subtracted (base = fixed point)
             w = constrained.uniform_weights(units.ue_ptr)
             b = constrained.residual(x0, units.ue_ptr, units.ue_from, units.ue_to, w)
-        anchor = laplace.anchor(x0, units.ue_ptr, units.ue_from, units.ue_to)
         if not self.options.anchor:
-            anchor, b = np.zeros_like(anchor), np.zeros_like(b)
+            b = np.zeros_like(b)
         l0 = np.linalg.norm(x0[units.ue_to] - x0[units.ue_from], axis=1)
-        setup = {"units": units, "arrays": ua, "w": w, "b": b, "l0": l0, "anchor": anchor, "planes": planes,
+        setup = {"units": units, "arrays": ua, "w": w, "b": b, "l0": l0, "planes": planes,
+                 "anchor": None, "use_anchor": self.options.anchor,    # the Laplacians' only: see _anchor
                  "predictor": None, "node_unit": node_unit,
                  "colours": colour_units(units.ue_ptr, units.ue_to, units.node_unit)}
         if self.options.predictor:
@@ -225,6 +225,16 @@ class Morpher:
                                            restiffen_below=o.restiffen_below)
         self._setups[key] = setup
         return setup
+
+    def _anchor(self, setup) -> np.ndarray:
+        """The plain and smart Laplacians' anchor (the base mesh's own residual), computed the first
+        time one of them runs: the default constrained smoother never needs it (0.1 s of the
+        659 000-node cascade's set-up)."""
+        if setup["anchor"] is None:
+            ua = setup["units"]
+            a = laplace.anchor(self.mesh.points, ua.ue_ptr, ua.ue_from, ua.ue_to)
+            setup["anchor"] = a if setup["use_anchor"] else np.zeros_like(a)
+        return setup["anchor"]
 
     def _driven_nodes(self, motion: BoundaryMotion, target: np.ndarray) -> np.ndarray:
         """Boundary nodes the motion really moves (a zero prescribed move leaves a node free)."""
@@ -272,9 +282,9 @@ class Morpher:
                                   o.beta, o.tol, o.check, int(o.guard), o.max_halvings, o.guard_halvings,
                                   o.fade, o.poor, o.probe, refused, o.retry, star_ok, stats)
             elif o.method == "laplace":
-                laplace.sweep(x, *ua, setup["anchor"], act, nxt, o.omega, o.tol, stats)
+                laplace.sweep(x, *ua, self._anchor(setup), act, nxt, o.omega, o.tol, stats)
             else:
-                smart.sweep(x, *ua, setup["anchor"], act, nxt, o.omega, o.tol, stats)
+                smart.sweep(x, *ua, self._anchor(setup), act, nxt, o.omega, o.tol, stats)
             inverted += int(stats[3])
             history.append(inverted)
             if progress is not None:

@@ -146,7 +146,8 @@ class _Block:
     def __init__(self, owner: "Predictor", p: sp.csr_matrix, comps, k0: sp.csr_matrix):
         self.owner, self.p, self.pt, self.comps = owner, p.tocsr(), p.T.tocsr(), comps
         self.rows = np.flatnonzero(np.diff(self.p.indptr) > 0)      # the entries it solves for
-        self.a0 = (self.pt @ k0 @ self.p).tocsr()
+        self._k0 = k0
+        self._a0 = None
         self.lu0 = None
         self.amg0 = None
         self._pc = self._reach = None
@@ -157,7 +158,15 @@ class _Block:
 
     @property
     def n(self) -> int:
-        return self.a0.shape[0]
+        return self.p.shape[1]
+
+    @property
+    def a0(self) -> sp.csr_matrix:
+        """The base matrix of the block's unknowns, P^T K0 P (built when first needed, as the
+        operator below)."""
+        if self._a0 is None:
+            self._a0 = (self.pt @ self._k0 @ self.p).tocsr()
+        return self._a0
 
     def _base_operator(self):
         """The factorisation or AMG hierarchy of the base matrix, built the first time a motion
