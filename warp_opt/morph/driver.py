@@ -70,8 +70,8 @@ class MorphOptions:
     cg_iterations: int = 120        # 3D: at most this many conjugate-gradient iterations per solve (the
                                     # base and every re-stiffened increment: 8-15 are usual)
     cg_rtol: float = 1e-4           # relative residual of every 3D conjugate-gradient solve (the base one
-                                    # too): at 1e-8 the 1.2 M-tetrahedron duct took 2.98 s instead of
-                                    # 2.14 s for the same mesh to 4 digits (docs/method.md)
+                                    # too): at 1e-8 the 1.2 M-tetrahedron duct took 3.0 s instead of
+                                    # 2.2 s for the same mesh to 4 digits (docs/method.md)
     snap: bool = True               # snap periodic and sliding nodes exactly after smoothing
     repair: bool = True             # raise cells left just below min_quality (morph/repair.py)
     anchor: bool = True             # subtract the base mesh's own residual: the base is a fixed point
