@@ -171,3 +171,34 @@ def test_a_3d_design_mesh_does_not_depend_on_the_design_morphed_before_it(name):
     alone = Morpher(built.mesh, built.treatment).morph(second)
     assert after.valid and alone.valid
     assert np.array_equal(after.mesh.points, alone.mesh.points)
+
+
+@pytest.mark.parametrize("axis, angle", [((1.0, 2.0, 3.0), 0.7), ((0.0, 0.0, 1.0), np.pi / 4)])
+def test_duct_turned_so_its_end_planes_are_oblique_morphs_through_the_coupled_predictor(axis, angle):
+    """Rotated about an axis other than its own, the duct's sliding end planes are no longer
+    coordinate planes: the predictor solves one vector system (the coupled path), here with
+    re-stiffened increments forced.  The morph must stay valid, keep the sliding nodes on their
+    planes, and give the same mesh quality as the unturned duct (the scalar path)."""
+    from warp_opt.mesh import Mesh
+    from warp_opt import BoundaryMotion, Displace
+    built = build_case(coarse("duct3d", 1.2))
+    length = built.case.table("duct")["length"]
+    motion = _duct_motion(built.mesh, length, 1.8, 0.3)
+    ref = Morpher(built.mesh, built.treatment, restiffen_below=None).morph(motion)
+    axis = np.array(axis) / np.linalg.norm(axis)
+    k = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]])
+    rot = np.eye(3) + np.sin(angle) * k + (1 - np.cos(angle)) * k @ k
+    turned = Mesh(built.mesh.points @ rot.T, built.mesh.cells, built.mesh.groups)
+    d = motion.motions[0]
+    m = Morpher(turned, built.treatment, restiffen_below=None)
+    r = m.morph(BoundaryMotion([Displace(d.nodes, d.displacement @ rot.T)]))
+    pred = [s["predictor"] for s in m._setups.values() if s["predictor"] is not None][-1]
+    assert pred.coupled and pred.stats["region_cells"] > 0
+    assert r.valid and np.all(np.isfinite(r.mesh.points))
+    for name in ("inlet", "outlet"):
+        nodes = built.mesh.group(name).nodes
+        normal = rot @ np.array([1.0, 0.0, 0.0])
+        offset = turned.points[nodes] @ normal
+        assert np.abs(r.mesh.points[nodes] @ normal - offset).max() <= 1e-12 * length
+    assert abs(r.report.quality["mean"] - ref.report.quality["mean"]) <= 1e-3
+    assert abs(r.report.quality["min"] - ref.report.quality["min"]) <= 1e-2

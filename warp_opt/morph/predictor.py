@@ -284,9 +284,11 @@ class _Block:
             self.ref = o._amg(a)
             start = self.last
             if start is None:
-                # the first increment from the linear solution's (known holds it on every entry;
-                # copies of a unit share it): 45 -> 41 iterations for the wedge, -7 % per design
-                start = (self.plt @ known) / (self.plt @ np.ones(known.shape[0]))[:, None]
+                # the first increment from the linear solution's: known holds it on every entry, and
+                # an unknown is its entries' projection on the unit's (orthonormal) basis, averaged
+                # over the unit's copies (45 -> 41 iterations for the wedge, -7 % per design)
+                copies = self.plt.multiply(self.plt) @ np.ones(known.shape[0])
+                start = (self.plt @ known) / copies[:, None]
             sol, iterations, _ = o._pcg(self.ref, a, rhs, x0=start, maxiter=o.cg_maxiter)
             o.stats["cg_iterations"] += iterations
         self.last = sol
