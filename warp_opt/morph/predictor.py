@@ -151,10 +151,16 @@ class _Block:
         self.lu0 = None
         self.amg0 = None
         self._pc = self._reach = None
+        self.ref = None
         self.reset()
 
     def reset(self) -> None:
-        self.pl = self.plt = self.ref = self.last = self.pattern = None
+        self.pl = self.plt = self.last = self.pattern = None
+        if self.owner.solver != "lu":
+            self.ref = None
+        # an LU of the region's matrix is kept: when the next design's region has the same
+        # pattern, _Factor.refactor redoes only the numeric factorisation, whose result is the
+        # same bit for bit as a fresh one's (the ordering depends on the pattern alone)
 
     @property
     def n(self) -> int:
