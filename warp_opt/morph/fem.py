@@ -125,9 +125,11 @@ def determinants(points, cells):
     m_cells = cells.shape[0]
     d = points.shape[1]
     dets = np.empty(m_cells)
-    for c in prange(m_cells):
+    chunks = 16                      # scratch per chunk, not per cell
+    for ch in prange(chunks):
         jac = np.empty((d, d))
-        dets[c] = _jacobian(points, cells, c, jac)
+        for c in range(ch * m_cells // chunks, (ch + 1) * m_cells // chunks):
+            dets[c] = _jacobian(points, cells, c, jac)
     return dets
 
 

@@ -225,17 +225,17 @@ class _Block:
         k = cells.shape[1]
         unk = np.full(self.p.shape[0], -1, dtype=np.int64)
         unk[self.local_rows] = self.pl.indices[self.pl.indptr[self.local_rows]]
-        rows = np.repeat(cells, k, axis=1).ravel()
-        cols = np.tile(cells, (1, k)).ravel()
-        ur, uc = unk[rows], unk[cols]
-        inner = np.flatnonzero((ur >= 0) & (uc >= 0))
+        cu = unk[cells]                                   # (cells, k): each vertex's unknown or -1
         nl = self.pl.shape[1]
-        slot, indptr, indices = fem.pattern_slots(unk[cells], nl)
-        slot = slot[inner]
-        couple = np.flatnonzero((ur >= 0) & (uc < 0))
+        slot, indptr, indices = fem.pattern_slots(cu, nl)
+        inner = np.flatnonzero(slot >= 0)                 # entry (cell, a, b): both are unknowns
+        ur = np.repeat(cu, k, axis=1).ravel()
+        uc = np.tile(cu, (1, k)).ravel()
+        couple = np.flatnonzero((ur >= 0) & (uc < 0))     # an unknown's row, a known column
         self.pattern = {
-            "inner": inner, "slot": slot, "nnz": len(indices), "indptr": indptr, "indices": indices,
-            "couple": couple, "couple_row": ur[couple], "couple_col": cols[couple], "n": nl}
+            "inner": inner, "slot": slot[inner], "nnz": len(indices), "indptr": indptr, "indices": indices,
+            "couple": couple, "couple_row": ur[couple],
+            "couple_col": cells.ravel()[(couple // (k * k)) * k + couple % k], "n": nl}
 
     def solve_scalar(self, values: np.ndarray, cells: np.ndarray, known: np.ndarray) -> np.ndarray:
         """solve_local for a scalar block (unknowns = nodes or periodic pairs, weights 1), assembled
