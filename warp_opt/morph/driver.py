@@ -21,7 +21,7 @@ from ..boundary import BoundaryMotion, Translate, Treatment, snap_periodic, snap
 from ..errors import InputError
 from ..mesh import Mesh
 from ..quality import QualityStats, quality_stats
-from . import constrained, laplace, smart
+from . import amg, constrained, laplace, smart
 from .colour import colour_units
 from .kernels import count_inverted, qualities
 from .predictor import Predictor
@@ -168,6 +168,8 @@ def warm_up(dim: int) -> float:
     # differently from the set-up's: without this they would compile inside the first morph's time)
     corner = len(pts) - 1
     m.morph(BoundaryMotion([Translate(np.array([0]), 0.3 * (pts[corner] - pts[0]))]))
+    if dim == 3:
+        amg.compile_kernels()
     dt = time.perf_counter() - t0
     _JIT["done"].add(dim)
     _JIT["seconds"] += dt

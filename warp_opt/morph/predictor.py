@@ -47,7 +47,7 @@ except ImportError:          # optional: SuperLU is the fallback
     _qdldl = None
 
 from ..mesh import Mesh
-from . import fem
+from . import amg, fem
 from .units import Units
 
 
@@ -302,10 +302,10 @@ class _Block:
 
 
 def _apply(ref, r: np.ndarray) -> np.ndarray:
-    """A reference operator's (approximate) inverse: exact LU, or one AMG V-cycle per column."""
-    if hasattr(ref, "solve"):
-        return ref.solve(np.ascontiguousarray(r))
-    return np.stack([ref.matvec(np.ascontiguousarray(r[:, j])) for j in range(r.shape[1])], axis=1)
+    """A reference operator's (approximate) inverse: exact LU, or one AMG V-cycle on every column."""
+    if isinstance(ref, amg.VCycle):
+        return ref.apply(r)
+    return ref.solve(np.ascontiguousarray(r))
 
 
 class Predictor:
@@ -394,22 +394,11 @@ class Predictor:
                              shape=(n * d, int(offs[-1])))
 
     def _amg(self, a):
-        """Smoothed-aggregation AMG V-cycle for a (reduced) predictor matrix.
+        """Plain-aggregation AMG V-cycle for a (reduced) predictor matrix (:mod:`.amg`).
 
         (Giving it the rigid translations as near-null space for the coupled sliding
         systems was tried: set-up 3x slower, no fewer iterations.)"""
-        import pyamg
-        # plain aggregation (smooth=None): its set-up skips the spectral-radius estimate,
-        # 0.03 s against 1.8 s on a 30 000-unknown system, for 23 CG iterations instead of 15
-        # one forward Gauss-Seidel sweep before the coarse correction and one backward after it
-        # (a symmetric V-cycle, as CG needs) instead of pyamg's default symmetric sweep on both
-        # sides: 15 iterations instead of 12, each cheaper: the 1.2 M-tetrahedron duct's first
-        # design 2.38 -> 2.22 s, the second 1.93 -> 1.81 s (set-up excluded), the same mesh
-        ml = pyamg.smoothed_aggregation_solver(a.tocsr(), symmetry="hermitian", smooth=None, max_coarse=300,
-                                               coarse_solver="splu",
-                                               presmoother=("gauss_seidel", {"sweep": "forward"}),
-                                               postsmoother=("gauss_seidel", {"sweep": "backward"}))
-        return ml.aspreconditioner(cycle="V")
+        return amg.hierarchy(a)
 
     # -- assembly ------------------------------------------------------------------
     def _assemble(self, kcell) -> sp.csr_matrix:
@@ -446,7 +435,7 @@ class Predictor:
         separate CGs per column would break the morph's equivariance at the level of the
         tolerance.  Hand-written: one preconditioner call serves every column."""
         x = _apply(ref, b) if x0 is None else x0.copy()
-        r = b - a @ x
+        r = b - amg.product(a, x)
         z = _apply(ref, r)
         p = z.copy()
         rz = float(np.vdot(r, z))
@@ -455,7 +444,7 @@ class Predictor:
         for it in range(1, maxiter + 1):
             if np.linalg.norm(r) <= target:
                 return x, it - 1, True
-            q = a @ p
+            q = amg.product(a, p)
             pq = float(np.vdot(p, q))
             if pq <= 0.0:
                 break
