@@ -217,19 +217,31 @@ class VCycle:
                 "csr": (a.indptr, a.indices, a.data), "dinv": 1.0 / a.diagonal(), "col_ptr": col_ptr,
                 "p": _permuted(lv.P, order, nxt), "r": _permuted(lv.R, nxt, order),
                 "parallel": a.shape[0] >= _PARALLEL_FROM})
-        self._order = perms[0][1]
+        self.order = perms[0][1]          # the fine level's colour numbering (None: one level)
         self.n = levels[0].A.shape[0]
         self._coarse = sla.cho_factor(levels[-1].A.toarray())
+        if self.order is not None:
+            ip, ix, dv = self.levels[0]["csr"]
+            self.fine = sp.csr_matrix((dv, ix, ip), shape=(self.n, self.n))
+
+    def to_cycle(self, v: np.ndarray) -> np.ndarray:
+        """v (original numbering) in the fine level's colour numbering."""
+        return np.ascontiguousarray(np.asarray(v, dtype=float)[self.order])
+
+    def from_cycle(self, v: np.ndarray) -> np.ndarray:
+        out = np.empty_like(v)
+        out[self.order] = v
+        return out
 
     def apply(self, b: np.ndarray) -> np.ndarray:
         """M^-1 b for an (n, k) block (a new array)."""
-        b = np.asarray(b, dtype=float)
-        if self._order is None:
-            return sla.cho_solve(self._coarse, b)
-        x = self._cycle(0, np.ascontiguousarray(b[self._order]))
-        out = np.empty_like(x)
-        out[self._order] = x
-        return out
+        if self.order is None:
+            return sla.cho_solve(self._coarse, np.asarray(b, dtype=float))
+        return self.from_cycle(self._cycle(0, self.to_cycle(b)))
+
+    def apply_ordered(self, b: np.ndarray) -> np.ndarray:
+        """apply() for a block already in the colour numbering (:attr:`fine`'s), result in it too."""
+        return self._cycle(0, np.ascontiguousarray(b, dtype=float))
 
     def _cycle(self, i: int, b: np.ndarray) -> np.ndarray:
         if i == len(self.levels):

@@ -433,14 +433,26 @@ class Predictor:
         The step sizes come from Frobenius inner products, so the iterates are equivariant
         under any rotation or reflection mixing the columns (B -> B R gives X -> X R);
         separate CGs per column would break the morph's equivariance at the level of the
-        tolerance.  Hand-written: one preconditioner call serves every column."""
-        x = _apply(ref, b) if x0 is None else x0.copy()
+        tolerance.  Hand-written: one preconditioner call serves every column.
+
+        With an AMG hierarchy the iteration runs in the hierarchy's own (colour) numbering of
+        the unknowns, so no V-cycle renumbers its input and output (0.05 s per design on the
+        1.2 M-tetrahedron duct)."""
+        precondition = lambda v: _apply(ref, v)       # noqa: E731
+        back = None
+        if isinstance(ref, amg.VCycle) and ref.order is not None:
+            a, b, back, precondition = ref.fine, ref.to_cycle(b), ref.from_cycle, ref.apply_ordered
+            x0 = None if x0 is None else ref.to_cycle(x0)
+        x, it, converged = self._cg(precondition, a, b, maxiter or self.cg_maxiter, x0)
+        return (x if back is None else back(x)), it, converged
+
+    def _cg(self, precondition, a, b: np.ndarray, maxiter: int, x0):
+        x = precondition(b) if x0 is None else x0.copy()
         r = b - amg.product(a, x)
-        z = _apply(ref, r)
+        z = precondition(r)
         p = z.copy()
         rz = float(np.vdot(r, z))
         target = self.rtol * np.linalg.norm(b)
-        maxiter = maxiter or self.cg_maxiter
         for it in range(1, maxiter + 1):
             if np.linalg.norm(r) <= target:
                 return x, it - 1, True
@@ -451,7 +463,7 @@ class Predictor:
             alpha = rz / pq
             x += alpha * p
             r -= alpha * q
-            z = _apply(ref, r)
+            z = precondition(r)
             rz_new = float(np.vdot(r, z))
             p = z + (rz_new / rz) * p
             rz = rz_new
