@@ -66,6 +66,29 @@ def test_degenerate_cells_take_the_fallback_geometry():
     np.testing.assert_array_equal(g, g0)
 
 
+@pytest.mark.parametrize("d", [2, 3])
+def test_restiffened_values_equal_the_gradient_route(d):
+    """fem.restiffened_values (cofactors, one pass) against gradients + element_matrices with the
+    stiffening written out, on random cells moved at random, one of them collapsed (it takes the
+    base geometry) and some inverted (ratio 0: the most stiffened)."""
+    rng = np.random.default_rng(10 + d)
+    pts = rng.random((400, d))
+    cells = np.array([rng.choice(400, d + 1, replace=False) for _ in range(600)])
+    x = pts + 0.05 * rng.standard_normal(pts.shape)
+    x[cells[0, 1]] = x[cells[0, 0]]
+    det0 = fem.determinants(pts, cells)
+    vol0 = np.abs(det0) / (2.0 if d == 2 else 6.0)
+    sign0 = np.sign(det0)
+    base_k = rng.uniform(0.5, 2.0, len(cells))
+    grads, vol, det = _gradients(x, cells, fallback=pts)
+    ratio = np.where(det * sign0 > 0, vol / vol0, 0.0)
+    assert np.any(ratio == 0.0)
+    kcell = base_k * np.maximum(ratio, 1e-2) ** -2.0
+    want = fem.element_matrices(grads, vol, np.ascontiguousarray(kcell))
+    got = fem.restiffened_values(x, cells, pts, base_k, vol0, sign0, 2.0)
+    np.testing.assert_allclose(got, want, rtol=1e-9, atol=1e-12 * np.abs(want).max())
+
+
 def test_compiled_quality_equals_the_reference(naca_mesh):
     x = naca_mesh.points + 1e-3 * np.random.default_rng(0).standard_normal(naca_mesh.points.shape)
     np.testing.assert_allclose(qualities(x, naca_mesh.cells), mean_ratio(x, naca_mesh.cells), rtol=1e-12, atol=1e-14)

@@ -410,13 +410,11 @@ class Predictor:
         return sp.csr_matrix((data, indices, indptr), shape=(n, n))
 
     def _element_values(self, x: np.ndarray, cells_idx: np.ndarray) -> np.ndarray:
-        """The re-stiffened element matrices (flattened) of the given cells on the current points."""
-        cells = self.mesh.cells[cells_idx]
-        grads, vol, det = _gradients(x, cells, fallback=self.mesh.points)
-        # stiffen cells compressed (or inverted) relative to the base
-        ratio = np.where(det * self.sign0[cells_idx] > 0, vol / self.vol0[cells_idx], 0.0)
-        kcell = self.base_k[cells_idx] * np.maximum(ratio, 1e-2) ** (-self.gamma)
-        return fem.element_matrices(grads, vol, np.ascontiguousarray(kcell))
+        """The re-stiffened element matrices (flattened) of the given cells on the current points:
+        cells compressed (or inverted) relative to the base are stiffened."""
+        return fem.restiffened_values(np.ascontiguousarray(x, dtype=float), self.mesh.cells[cells_idx],
+                                      self.mesh.points, self.base_k[cells_idx], self.vol0[cells_idx],
+                                      self.sign0[cells_idx], float(self.gamma))
 
     def _matrix(self, values: np.ndarray, cells_idx: np.ndarray) -> sp.csr_matrix:
         """The (N, N) matrix assembled from element values of the given cells."""
