@@ -18,79 +18,48 @@ import numpy as np
 import scipy.linalg as sla
 import scipy.sparse as sp
 from numba import njit, prange
+from scipy.sparse.csgraph import reverse_cuthill_mckee
 
-from .colour import colour_units
+from .colour import greedy_colours
 
 # a level with fewer rows runs its kernels on one thread: waking the others costs more than it saves
 _PARALLEL_FROM = 20_000
 
 
-# The kernels accumulate each row's sums in scalars (at most three columns: a block solves for
-# at most d displacement components): summed in the output array, every term waited for the
-# previous one's store, and a sweep took twice as long.  The helpers are inlined by numba
-# (inline="always"): called from a parallel loop they were not, and the product took 1.7x as long.
-
-@njit(cache=True, inline="always")
-def _row(indptr, indices, data, x, i, k, skip):
-    """(s0, s1, s2) = sum over row i of a_ij x_j, per column (k <= 3 of them; skip is unused).
-
-    One loop per column count: with the test for k inside a single loop, the sweep took 3.5x
-    as long."""
-    s0 = 0.0
-    s1 = 0.0
-    s2 = 0.0
-    lo, hi = indptr[i], indptr[i + 1]
-    if k == 1:
-        for p in range(lo, hi):
-            s0 += data[p] * x[indices[p], 0]
-    elif k == 2:
-        for p in range(lo, hi):
-            a = data[p]
-            j = indices[p]
-            s0 += a * x[j, 0]
-            s1 += a * x[j, 1]
-    else:
-        for p in range(lo, hi):
-            a = data[p]
-            j = indices[p]
-            s0 += a * x[j, 0]
-            s1 += a * x[j, 1]
-            s2 += a * x[j, 2]
-    return s0, s1, s2
-
-
-@njit(cache=True, inline="always")
-def _put(out, i, k, s0, s1, s2):
-    out[i, 0] = s0
-    if k > 1:
-        out[i, 1] = s1
-        if k > 2:
-            out[i, 2] = s2
-
-
-@njit(cache=True, inline="always")
-def _gs_row(indptr, indices, data, dinv, x, b, i, k):
-    """x_i <- x_i + (b_i - (A x)_i) / a_ii: the Gauss-Seidel update, with the whole row summed (a
-    test for the diagonal inside the loop made the sweep three times slower)."""
-    s0, s1, s2 = _row(indptr, indices, data, x, i, k, False)
-    g = dinv[i]
-    x[i, 0] += (b[i, 0] - s0) * g
-    if k > 1:
-        x[i, 1] += (b[i, 1] - s1) * g
-        if k > 2:
-            x[i, 2] += (b[i, 2] - s2) * g
-
+# Each kernel has one loop for two columns (the duct's x and y) and one for any other count, a
+# column at a time; the sums are kept in scalars.  Summed in the output array, every term waited
+# for the previous one's store; written through small helper functions (even inlined), the
+# Gauss-Seidel sweep took 3x as long as written out (the duct's matrix, 53 000 rows: 4.0 ms
+# against 1.3 ms).  Each comes in a sequential and a parallel version: a level of fewer than
+# _PARALLEL_FROM rows is not worth waking the other threads for.
 
 @njit(cache=True)
 def _gs_seq(indptr, indices, data, dinv, x, b, col_ptr, reverse):
-    """One multicolour Gauss-Seidel sweep of A x = b on every column of x (in place); the rows
-    are numbered colour by colour, colour c being rows col_ptr[c]:col_ptr[c + 1]."""
+    """One multicolour Gauss-Seidel sweep of A x = b on every column of x (in place):
+    x_i <- x_i + (b_i - (A x)_i) / a_ii, the rows numbered colour by colour (colour c is rows
+    col_ptr[c]:col_ptr[c + 1]), the colours in ascending order or, with reverse, descending."""
     nc = col_ptr.shape[0] - 1
     k = x.shape[1]
     for cc in range(nc):
         c = nc - 1 - cc if reverse else cc
-        for i in range(col_ptr[c], col_ptr[c + 1]):
-            _gs_row(indptr, indices, data, dinv, x, b, i, k)
+        if k == 2:
+            for i in range(col_ptr[c], col_ptr[c + 1]):
+                s0 = 0.0
+                s1 = 0.0
+                for p in range(indptr[i], indptr[i + 1]):
+                    j = indices[p]
+                    a = data[p]
+                    s0 += a * x[j, 0]
+                    s1 += a * x[j, 1]
+                x[i, 0] += (b[i, 0] - s0) * dinv[i]
+                x[i, 1] += (b[i, 1] - s1) * dinv[i]
+        else:
+            for i in range(col_ptr[c], col_ptr[c + 1]):
+                for m in range(k):
+                    s = 0.0
+                    for p in range(indptr[i], indptr[i + 1]):
+                        s += data[p] * x[indices[p], m]
+                    x[i, m] += (b[i, m] - s) * dinv[i]
 
 
 @njit(parallel=True, cache=True)
@@ -101,53 +70,97 @@ def _gs_par(indptr, indices, data, dinv, x, b, col_ptr, reverse):
     for cc in range(nc):
         c = nc - 1 - cc if reverse else cc
         lo = col_ptr[c]
-        for t in prange(col_ptr[c + 1] - lo):
-            _gs_row(indptr, indices, data, dinv, x, b, lo + t, k)
+        if k == 2:
+            for t in prange(col_ptr[c + 1] - lo):
+                i = lo + t
+                s0 = 0.0
+                s1 = 0.0
+                for p in range(indptr[i], indptr[i + 1]):
+                    j = indices[p]
+                    a = data[p]
+                    s0 += a * x[j, 0]
+                    s1 += a * x[j, 1]
+                x[i, 0] += (b[i, 0] - s0) * dinv[i]
+                x[i, 1] += (b[i, 1] - s1) * dinv[i]
+        else:
+            for t in prange(col_ptr[c + 1] - lo):
+                i = lo + t
+                for m in range(k):
+                    s = 0.0
+                    for p in range(indptr[i], indptr[i + 1]):
+                        s += data[p] * x[indices[p], m]
+                    x[i, m] += (b[i, m] - s) * dinv[i]
 
 
 @njit(cache=True)
-def _residual_seq(indptr, indices, data, x, b, out):
-    """out = b - A x, row by row."""
+def _axpy_seq(indptr, indices, data, x, b, sign, out):
+    """out = b - A x (sign = -1: the residual) or A x (sign = 1; b is not read)."""
     k = x.shape[1]
-    for i in range(indptr.shape[0] - 1):
-        s0, s1, s2 = _row(indptr, indices, data, x, i, k, False)
-        _put(out, i, k, b[i, 0] - s0, b[i, 1] - s1 if k > 1 else 0.0, b[i, 2] - s2 if k > 2 else 0.0)
+    if k == 2:
+        for i in range(indptr.shape[0] - 1):
+            s0 = 0.0
+            s1 = 0.0
+            for p in range(indptr[i], indptr[i + 1]):
+                j = indices[p]
+                a = data[p]
+                s0 += a * x[j, 0]
+                s1 += a * x[j, 1]
+            if sign < 0.0:
+                out[i, 0] = b[i, 0] - s0
+                out[i, 1] = b[i, 1] - s1
+            else:
+                out[i, 0] = s0
+                out[i, 1] = s1
+    else:
+        for i in range(indptr.shape[0] - 1):
+            for m in range(k):
+                s = 0.0
+                for p in range(indptr[i], indptr[i + 1]):
+                    s += data[p] * x[indices[p], m]
+                out[i, m] = b[i, m] - s if sign < 0.0 else s
 
 
 @njit(parallel=True, cache=True)
-def _residual_par(indptr, indices, data, x, b, out):
+def _axpy_par(indptr, indices, data, x, b, sign, out):
+    """_axpy_seq, rows in parallel: each row's sum in the same order on any thread."""
     k = x.shape[1]
-    for i in prange(indptr.shape[0] - 1):
-        s0, s1, s2 = _row(indptr, indices, data, x, i, k, False)
-        _put(out, i, k, b[i, 0] - s0, b[i, 1] - s1 if k > 1 else 0.0, b[i, 2] - s2 if k > 2 else 0.0)
+    if k == 2:
+        for i in prange(indptr.shape[0] - 1):
+            s0 = 0.0
+            s1 = 0.0
+            for p in range(indptr[i], indptr[i + 1]):
+                j = indices[p]
+                a = data[p]
+                s0 += a * x[j, 0]
+                s1 += a * x[j, 1]
+            if sign < 0.0:
+                out[i, 0] = b[i, 0] - s0
+                out[i, 1] = b[i, 1] - s1
+            else:
+                out[i, 0] = s0
+                out[i, 1] = s1
+    else:
+        for i in prange(indptr.shape[0] - 1):
+            for m in range(k):
+                s = 0.0
+                for p in range(indptr[i], indptr[i + 1]):
+                    s += data[p] * x[indices[p], m]
+                out[i, m] = b[i, m] - s if sign < 0.0 else s
 
 
-@njit(parallel=True, cache=True)
-def _product_par(indptr, indices, data, x, out):
-    """out = A x (every column), rows in parallel: each row's sum in the same order on any thread."""
-    k = x.shape[1]
-    for i in prange(indptr.shape[0] - 1):
-        s0, s1, s2 = _row(indptr, indices, data, x, i, k, False)
-        _put(out, i, k, s0, s1, s2)
-
-
-@njit(cache=True)
-def _product_seq(indptr, indices, data, x, out):
-    k = x.shape[1]
-    for i in range(indptr.shape[0] - 1):
-        s0, s1, s2 = _row(indptr, indices, data, x, i, k, False)
-        _put(out, i, k, s0, s1, s2)
+def _axpy(a_csr: tuple, x: np.ndarray, b: np.ndarray, sign: float, parallel: bool) -> np.ndarray:
+    indptr, indices, data = a_csr
+    out = np.empty((indptr.shape[0] - 1, x.shape[1]))
+    (_axpy_par if parallel else _axpy_seq)(indptr, indices, data, x, b, sign, out)
+    return out
 
 
 def product(a: sp.csr_matrix, x: np.ndarray) -> np.ndarray:
     """A @ x for a CSR matrix and an (n, k) block, on every core for a large matrix."""
     x = np.ascontiguousarray(x, dtype=float)
-    if x.ndim != 2 or x.shape[1] > 3:
+    if x.ndim != 2:
         return np.asarray(a @ x)
-    out = np.empty((a.shape[0], x.shape[1]))
-    kernel = _product_par if a.shape[0] >= _PARALLEL_FROM else _product_seq
-    kernel(a.indptr, a.indices, a.data, x, out)
-    return out
+    return _axpy((a.indptr, a.indices, a.data), x, x, 1.0, a.shape[0] >= _PARALLEL_FROM)
 
 
 @njit(cache=True, parallel=True)
@@ -191,6 +204,23 @@ def _permuted(m: sp.spmatrix, rows: np.ndarray | None, cols: np.ndarray | None) 
     return sp.csr_matrix((val, idx, ptr), shape=(len(rows), n_cols))
 
 
+def _colour_order(a: sp.csr_matrix) -> tuple[np.ndarray, np.ndarray]:
+    """(col_ptr, order): the rows colour by colour (colour c is order[col_ptr[c]:col_ptr[c + 1]]),
+    in reverse Cuthill-McKee order inside a colour.
+
+    In the mesh's own numbering a row's neighbours lay thousands of rows away (gmsh's duct: a
+    median of 6 900 at 53 000 rows), so the sweep's reads jumped through memory; after RCM they
+    are close within each colour: on the 1.2 M-tetrahedron duct a sweep 5.8 -> 2.4 ms and a
+    V-cycle 17.8 -> 10.0 ms, for 0.02 s of ordering."""
+    n = a.shape[0]
+    rcm = reverse_cuthill_mckee(a, symmetric_mode=True).astype(np.int64)
+    colour = greedy_colours(a.indptr, a.indices, np.arange(n, dtype=np.int64), rcm)
+    # rows by colour, RCM order kept inside one (a stable radix sort of small integers)
+    order = rcm[np.argsort(colour[rcm].astype(np.int16), kind="stable")]
+    col_ptr = np.concatenate([[0], np.cumsum(np.bincount(colour))]).astype(np.int64)
+    return col_ptr, order
+
+
 class VCycle:
     """One symmetric V-cycle per call, on every column of an (n, k) right-hand side, k <= 3.
 
@@ -204,9 +234,7 @@ class VCycle:
         levels = ml.levels
         perms = []
         for lv in levels[:-1]:
-            a = lv.A.tocsr()
-            col_ptr, order = colour_units(a.indptr, a.indices, np.arange(a.shape[0], dtype=np.int64))
-            perms.append((col_ptr, order))
+            perms.append(_colour_order(lv.A.tocsr()))
         perms.append((None, None))
         self.levels = []
         for i, lv in enumerate(levels[:-1]):
@@ -251,8 +279,7 @@ class VCycle:
         gs = _gs_par if lv["parallel"] else _gs_seq
         x = np.zeros_like(b)
         gs(ip, ix, dv, lv["dinv"], x, b, lv["col_ptr"], False)
-        res = np.empty_like(b)
-        (_residual_par if lv["parallel"] else _residual_seq)(ip, ix, dv, x, b, res)
+        res = _axpy(lv["csr"], x, b, -1.0, lv["parallel"])
         x += product(lv["p"], self._cycle(i + 1, product(lv["r"], res)))
         gs(ip, ix, dv, lv["dinv"], x, b, lv["col_ptr"], True)
         return x
@@ -283,7 +310,8 @@ def compile_kernels() -> None:
         out = np.empty((3, 2))
         for gs in (_gs_seq, _gs_par):
             gs(ip, ix, dv, 1.0 / m.diagonal(), x, b, cp, False)
-        for kernel in (_residual_seq, _residual_par):
-            kernel(ip, ix, dv, x, b, out)
-        for kernel in (_product_seq, _product_par):
-            kernel(ip, ix, dv, x, out)
+        for kernel in (_axpy_seq, _axpy_par):
+            kernel(ip, ix, dv, x, b, -1.0, out)
+        x1 = np.zeros((3, 1))
+        for gs in (_gs_seq, _gs_par):       # the other loop (any column count) types the same
+            gs(ip, ix, dv, 1.0 / m.diagonal(), x1, x1.copy(), cp, True)
