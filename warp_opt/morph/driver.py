@@ -26,7 +26,7 @@ from .colour import colour_units
 from .kernels import count_inverted, qualities
 from .predictor import Predictor
 from .repair import repair
-from .units import Units, build_units
+from .units import Units, build_units, edge_lengths
 
 METHODS = ("constrained", "laplace", "smart")
 
@@ -215,7 +215,7 @@ class Morpher:
             b = constrained.residual(x0, units.ue_ptr, units.ue_from, units.ue_to, w)
         if not self.options.anchor:
             b = np.zeros_like(b)
-        l0 = np.linalg.norm(x0[units.ue_to] - x0[units.ue_from], axis=1)
+        l0 = edge_lengths(np.ascontiguousarray(x0, dtype=float), units.ue_from, units.ue_to)
         setup = {"units": units, "arrays": ua, "w": w, "b": b, "l0": l0, "planes": planes,
                  "anchor": None, "use_anchor": self.options.anchor,    # the Laplacians' only: see _anchor
                  "predictor": None, "node_unit": node_unit,

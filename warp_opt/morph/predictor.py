@@ -39,6 +39,7 @@ from __future__ import annotations
 import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
+from numba import njit
 from scipy.sparse.csgraph import reverse_cuthill_mckee
 
 try:
@@ -308,6 +309,31 @@ def _apply(ref, r: np.ndarray) -> np.ndarray:
     return ref.solve(np.ascontiguousarray(r))
 
 
+@njit(cache=True)
+def _axis_rows(basis, ndof, free):
+    """Whether every used row of every unit's basis is a coordinate axis (up to sign, within
+    1e-5), marking the axes in free (U, d).  numpy's reductions over the length-3 axes took
+    0.036 s of the 1.2 M-tetrahedron duct's set-up."""
+    d = basis.shape[1]
+    tol = 1e-12 + 1e-5          # np.isclose(., 1, atol=1e-12), its default rtol included
+    for u in range(basis.shape[0]):
+        for r in range(ndof[u]):
+            big = 0.0
+            tot = 0.0
+            axis = 0
+            for m in range(d):
+                a = abs(basis[u, r, m])
+                tot += a
+                if a > big:
+                    big = a
+                if a > 0.5:
+                    axis = m
+            if abs(big - 1.0) > tol or abs(tot - 1.0) > tol:
+                return False
+            free[u, axis] = True
+    return True
+
+
 class Predictor:
     """Re-stiffened, sub-stepped Laplace predictor for one base mesh and set of movable units.
 
@@ -371,13 +397,8 @@ class Predictor:
     def _axis_freedoms(units: Units):
         """(U, d) bool: which coordinate directions each unit may move in, or None when some
         unit's allowed directions are not coordinate axes."""
-        d = units.basis.shape[1]
-        rows = np.abs(units.basis)
-        used = np.arange(d)[None, :] < units.ndof[:, None]           # (U, d) rows in use
-        one_hot = np.isclose(rows.max(axis=2), 1.0, atol=1e-12) & np.isclose(rows.sum(axis=2), 1.0, atol=1e-12)
-        if not np.all(one_hot | ~used):
-            return None
-        return np.any((rows > 0.5) & used[:, :, None], axis=1)
+        free = np.zeros((units.n_units, units.basis.shape[1]), dtype=np.bool_)
+        return free if _axis_rows(units.basis, units.ndof, free) else None
 
     def _coupled_map(self, units: Units) -> sp.csr_matrix:
         d, n = self.dim, self.mesh.n_nodes

@@ -11,7 +11,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
+from numba import njit, prange
 
 from ..mesh import Topology
 
@@ -63,6 +63,20 @@ def _stable_order(keys, ptr):
         order[fill[keys[i]]] = i
         fill[keys[i]] += 1
     return order
+
+
+@njit(cache=True, parallel=True)
+def edge_lengths(x, ue_from, ue_to):
+    """|x[to] - x[from]| of every unit edge (numpy's fancy-indexed differences and norm took
+    0.036 s of the 1.2 M-tetrahedron duct's set-up)."""
+    out = np.empty(ue_to.shape[0])
+    for k in prange(ue_to.shape[0]):
+        s = 0.0
+        for m in range(x.shape[1]):
+            t = x[ue_to[k], m] - x[ue_from[k], m]
+            s += t * t
+        out[k] = np.sqrt(s)
+    return out
 
 
 def _group(keys: np.ndarray, values: list[np.ndarray], n_groups: int):
