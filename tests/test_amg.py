@@ -103,3 +103,21 @@ def test_permuted_equals_scipy_fancy_indexing():
     assert np.array_equal(got.indptr, want.indptr)
     assert np.array_equal(got.indices, want.indices)
     assert np.array_equal(got.data, want.data)
+
+
+def test_dot_equals_numpy_and_does_not_depend_on_the_thread_count():
+    rng = np.random.default_rng(6)
+    for n in (10, 100_000):                     # the sequential and the chunked parallel sum
+        a = rng.standard_normal((n, 2))
+        b = rng.standard_normal((n, 2))
+        assert abs(amg.dot(a, b) - float(np.vdot(a, b))) <= 1e-12 * np.abs(a * b).sum()
+        assert abs(amg.norm(a) - np.linalg.norm(a)) <= 1e-12 * np.linalg.norm(a)
+        keep = numba.get_num_threads()
+        try:
+            numba.set_num_threads(1)
+            one = amg.dot(a, b)
+            numba.set_num_threads(max(2, keep))
+            many = amg.dot(a, b)
+        finally:
+            numba.set_num_threads(keep)
+        assert one == many

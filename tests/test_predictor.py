@@ -200,6 +200,32 @@ def test_warm_up_leaves_nothing_to_compile_in_a_morph(naca_mesh):
     assert not new, f"compiled inside the morph: {sorted(new)}"
 
 
+def test_warm_up_leaves_nothing_to_compile_in_a_3d_morph():
+    """The same in 3D, on a wedge whose re-stiffened increments have AMG hierarchies of several
+    levels (the warm-up morph's have one): the colouring of a level compiled inside the first
+    morph once (0.14 s of the 25 000-tetrahedron wedge's first design)."""
+    from pathlib import Path
+    from numba.core.registry import CPUDispatcher
+    from warp_opt.cases import build_case, load_case
+    from warp_opt.morph import amg, colour, constrained, kernels, units, warm_up
+    warm_up(3)
+    mods = (kernels, fem, constrained, colour, amg, units, predictor)
+
+    def signatures():
+        return {(m.__name__, n): set(v.signatures) for m in mods for n, v in vars(m).items()
+                if isinstance(v, CPUDispatcher)}
+    before = signatures()
+    case = load_case(Path(__file__).resolve().parents[1] / "cases" / "wedge3d.toml")
+    case.tables["mesh"]["size"] = 0.6
+    built = build_case(case)
+    m = Morpher(built.mesh, built.treatment)
+    assert m.morph(built.motion).valid
+    pred = [s["predictor"] for s in m._setups.values() if s["predictor"] is not None][-1]
+    assert pred.stats["region_unknowns"] > 1000          # hierarchies above the coarsest level
+    new = {k for k, v in signatures().items() if v - before.get(k, set())}
+    assert not new, f"compiled inside the morph: {sorted(new)}"
+
+
 def test_restiffening_only_when_the_linear_solution_squeezes_a_cell(naca_mesh):
     """A rotation by -15 degrees squeezes no cell below 0.7 of its volume: the linear solution is
     the predictor (no region) and the morph is valid; 30 degrees and half a chord squeezes some:

@@ -52,7 +52,8 @@ class Rotate:
     def apply(self, x: np.ndarray, t: float) -> None:
         c = np.zeros(x.shape[1])
         c[:len(self.center)] = self.center[:x.shape[1]]
-        x[self.nodes] = (x[self.nodes] - c) @ self.matrix(t, x.shape[1]).T + c
+        # einsum (C loops), not a BLAS product: see snap_to_planes
+        x[self.nodes] = np.einsum("ij,kj->ik", x[self.nodes] - c, self.matrix(t, x.shape[1])) + c
 
 
 @dataclass(frozen=True)
@@ -211,7 +212,9 @@ def snap_to_planes(x: np.ndarray, planes, node_unit: np.ndarray) -> None:
     """Put sliding nodes exactly back on their plane (removes rounding drift)."""
     for nodes, normal, offset in planes:
         moving = nodes[node_unit[nodes] >= 0]
-        x[moving] -= np.outer(x[moving] @ normal - offset, normal)
+        # an elementwise sum, not a BLAS product: OpenBLAS's threads spin on after a call and take
+        # the cores from the morph's compiled kernels (morph/amg.py, dot)
+        x[moving] -= np.outer((x[moving] * normal).sum(axis=1) - offset, normal)
 
 
 def snap_periodic(x: np.ndarray, mesh: Mesh, node_unit: np.ndarray) -> None:

@@ -15,7 +15,6 @@ order, its adjoint, so the cycle stays symmetric, as conjugate gradients need.
 from __future__ import annotations
 
 import numpy as np
-import scipy.linalg as sla
 import scipy.sparse as sp
 from numba import njit, prange
 from scipy.sparse.csgraph import reverse_cuthill_mckee
@@ -155,6 +154,47 @@ def _axpy(a_csr: tuple, x: np.ndarray, b: np.ndarray, sign: float, parallel: boo
     return out
 
 
+_DOT_CHUNKS = 64       # fixed partial sums: the same result on any thread count
+
+
+@njit(cache=True)
+def _dot_seq(a, b):
+    s = 0.0
+    for i in range(a.shape[0]):
+        s += a[i] * b[i]
+    return s
+
+
+@njit(parallel=True, cache=True)
+def _dot_par(a, b):
+    n = a.shape[0]
+    part = np.zeros(_DOT_CHUNKS)
+    for ch in prange(_DOT_CHUNKS):
+        s = 0.0
+        for i in range(ch * n // _DOT_CHUNKS, (ch + 1) * n // _DOT_CHUNKS):
+            s += a[i] * b[i]
+        part[ch] = s
+    s = 0.0
+    for ch in range(_DOT_CHUNKS):
+        s += part[ch]
+    return s
+
+
+def dot(a: np.ndarray, b: np.ndarray) -> float:
+    """The Frobenius inner product of two arrays of one shape, compiled.
+
+    Not numpy's (BLAS): OpenBLAS's threads spin on after each call and take the cores from the
+    compiled kernels' threads (the 357 000-tetrahedron duct's design 0.49 s with them, 0.41 s
+    without)."""
+    a = np.ascontiguousarray(a, dtype=float).reshape(-1)
+    b = np.ascontiguousarray(b, dtype=float).reshape(-1)
+    return float(_dot_par(a, b) if a.shape[0] >= 2 * _PARALLEL_FROM else _dot_seq(a, b))
+
+
+def norm(a: np.ndarray) -> float:
+    return float(np.sqrt(dot(a, a)))
+
+
 def product(a: sp.csr_matrix, x: np.ndarray) -> np.ndarray:
     """A @ x for a CSR matrix and an (n, k) block, on every core for a large matrix."""
     x = np.ascontiguousarray(x, dtype=float)
@@ -204,6 +244,49 @@ def _permuted(m: sp.spmatrix, rows: np.ndarray | None, cols: np.ndarray | None) 
     return sp.csr_matrix((val, idx, ptr), shape=(len(rows), n_cols))
 
 
+@njit(cache=True)
+def _cholesky(a):
+    """The lower Cholesky factor of the coarsest level's small dense matrix.
+
+    Compiled, not LAPACK: OpenBLAS's threads, woken by a LAPACK call in every V-cycle, spin on
+    after it and took the cores from the sweeps' threads (the 25 000-tetrahedron wedge's morph
+    took 0.06-0.33 s at random, 0.053 s steadily without them)."""
+    n = a.shape[0]
+    low = np.zeros((n, n))
+    for j in range(n):
+        s = a[j, j]
+        for k in range(j):
+            s -= low[j, k] * low[j, k]
+        if s <= 0.0:
+            raise ValueError("the coarsest AMG level is not positive definite")
+        low[j, j] = np.sqrt(s)
+        for i in range(j + 1, n):
+            t = a[i, j]
+            for k in range(j):
+                t -= low[i, k] * low[j, k]
+            low[i, j] = t / low[j, j]
+    return low
+
+
+@njit(cache=True)
+def _cho_solve(low, b):
+    """(L L^T)^-1 b for every column of b."""
+    n, k = b.shape
+    x = b.copy()
+    for m in range(k):
+        for i in range(n):
+            t = x[i, m]
+            for j in range(i):
+                t -= low[i, j] * x[j, m]
+            x[i, m] = t / low[i, i]
+        for i in range(n - 1, -1, -1):
+            t = x[i, m]
+            for j in range(i + 1, n):
+                t -= low[j, i] * x[j, m]
+            x[i, m] = t / low[i, i]
+    return x
+
+
 def _colour_order(a: sp.csr_matrix) -> tuple[np.ndarray, np.ndarray]:
     """(col_ptr, order): the rows colour by colour (colour c is order[col_ptr[c]:col_ptr[c + 1]]),
     in reverse Cuthill-McKee order inside a colour.
@@ -247,7 +330,7 @@ class VCycle:
                 "parallel": a.shape[0] >= _PARALLEL_FROM})
         self.order = perms[0][1]          # the fine level's colour numbering (None: one level)
         self.n = levels[0].A.shape[0]
-        self._coarse = sla.cho_factor(levels[-1].A.toarray())
+        self._coarse = _cholesky(np.ascontiguousarray(levels[-1].A.toarray(), dtype=float))
         if self.order is not None:
             ip, ix, dv = self.levels[0]["csr"]
             self.fine = sp.csr_matrix((dv, ix, ip), shape=(self.n, self.n))
@@ -264,7 +347,7 @@ class VCycle:
     def apply(self, b: np.ndarray) -> np.ndarray:
         """M^-1 b for an (n, k) block (a new array)."""
         if self.order is None:
-            return sla.cho_solve(self._coarse, np.asarray(b, dtype=float))
+            return _cho_solve(self._coarse, np.ascontiguousarray(b, dtype=float))
         return self.from_cycle(self._cycle(0, self.to_cycle(b)))
 
     def apply_ordered(self, b: np.ndarray) -> np.ndarray:
@@ -273,7 +356,7 @@ class VCycle:
 
     def _cycle(self, i: int, b: np.ndarray) -> np.ndarray:
         if i == len(self.levels):
-            return sla.cho_solve(self._coarse, b)
+            return _cho_solve(self._coarse, b)
         lv = self.levels[i]
         ip, ix, dv = lv["csr"]
         gs = _gs_par if lv["parallel"] else _gs_seq
@@ -303,7 +386,11 @@ def compile_kernels() -> None:
     order = np.array([0, 2, 1], dtype=np.int64)
     permuted = _permuted(a, order, order)
     cp = np.array([0, 2, 3], dtype=np.int64)
+    _cho_solve(_cholesky(a.toarray()), np.ones((3, 2)))
+    _dot_seq(np.ones(3), np.ones(3))
+    _dot_par(np.ones(3), np.ones(3))
     for m in (a, permuted):
+        _colour_order(m)
         ip, ix, dv = m.indptr, m.indices, m.data
         x = np.zeros((3, 2))
         b = np.ones((3, 2))

@@ -470,23 +470,23 @@ class Predictor:
         r = b - amg.product(a, x)
         z = precondition(r)
         p = z.copy()
-        rz = float(np.vdot(r, z))
-        target = self.rtol * np.linalg.norm(b)
+        rz = float(amg.dot(r, z))
+        target = self.rtol * amg.norm(b)
         for it in range(1, maxiter + 1):
-            if np.linalg.norm(r) <= target:
+            if amg.norm(r) <= target:
                 return x, it - 1, True
             q = amg.product(a, p)
-            pq = float(np.vdot(p, q))
+            pq = float(amg.dot(p, q))
             if pq <= 0.0:
                 break
             alpha = rz / pq
             x += alpha * p
             r -= alpha * q
             z = precondition(r)
-            rz_new = float(np.vdot(r, z))
+            rz_new = float(amg.dot(r, z))
             p = z + (rz_new / rz) * p
             rz = rz_new
-        return x, maxiter, bool(np.linalg.norm(r) <= target)
+        return x, maxiter, bool(amg.norm(r) <= target)
 
     def _linear(self, du: np.ndarray) -> np.ndarray:
         """The base (linear) predictor's displacement of every node for boundary increments du."""
@@ -573,7 +573,7 @@ class Predictor:
             # along a straight path every increment is a multiple of the whole motion: the
             # linear solution is already known (one base solve per morph)
             total, u = self._plan
-            c = float(np.vdot(du, total) / np.vdot(total, total))
+            c = amg.dot(du, total) / amg.dot(total, total)
             if np.abs(du - c * total).max() <= 1e-12 * np.abs(du).max():
                 out = c * u
         if out is None:
