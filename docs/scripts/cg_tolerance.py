@@ -4,8 +4,8 @@
 
 For the benchmark's duct at 357 000 and 1.2 million tetrahedra and the wedge cascade of
 cases/wedge3d.toml: the first design's morph (set-up excluded, the set-up is the same for every
-tolerance), a second design (the motion scaled by 0.98: the CG starts from the first one's
-solution), CG iterations, sweeps and quality.  Then the rotation and scaling equivariance of
+tolerance), a second design (the motion scaled by 0.98; nothing is carried over from the
+first design but the set-up), CG iterations, sweeps and quality.  Then the rotation and scaling equivariance of
 the morph (tests/test_3d.py's check) at each tolerance.
 """
 from __future__ import annotations
