@@ -180,23 +180,25 @@ def test_ldl_and_lu_give_the_same_solution(monkeypatch, renumber):
     np.testing.assert_allclose(a2 @ f.solve(b), b, rtol=1e-10, atol=1e-10)
 
 
-def test_warm_up_leaves_nothing_to_compile_in_a_morph(naca_mesh):
+def _signatures(mods) -> dict:
+    """Every compiled kernel's signatures, by (module, name)."""
     from numba.core.registry import CPUDispatcher
+    return {(m.__name__, n): set(v.signatures) for m in mods for n, v in vars(m).items()
+            if isinstance(v, CPUDispatcher)}
+
+
+def test_warm_up_leaves_nothing_to_compile_in_a_morph(naca_mesh):
     from warp_opt.morph import colour, constrained, kernels, laplace, repair, smart, warm_up
     warm_up(2)
     mods = (kernels, fem, constrained, laplace, smart, repair, colour)
-
-    def signatures():
-        return {(m.__name__, n): set(v.signatures) for m in mods for n, v in vars(m).items()
-                if isinstance(v, CPUDispatcher)}
-    before = signatures()
+    before = _signatures(mods)
     air = naca_mesh.group("airfoil").nodes
     # a mild motion (the linear predictor only) and one that is re-stiffened in a region
     for motion in (BoundaryMotion([Rotate(air, 10.0, np.array([0.25, 0.0]))]), _naca_motion(naca_mesh)):
         m = Morpher(naca_mesh)
         assert m.morph(motion).valid
     assert [s["predictor"] for s in m._setups.values() if s["predictor"] is not None][-1].stats["region_cells"]
-    new = {k for k, v in signatures().items() if v - before.get(k, set())}
+    new = {k for k, v in _signatures(mods).items() if v - before.get(k, set())}
     assert not new, f"compiled inside the morph: {sorted(new)}"
 
 
@@ -205,16 +207,11 @@ def test_warm_up_leaves_nothing_to_compile_in_a_3d_morph():
     levels (the warm-up morph's have one): the colouring of a level compiled inside the first
     morph once (0.14 s of the 25 000-tetrahedron wedge's first design)."""
     from pathlib import Path
-    from numba.core.registry import CPUDispatcher
     from warp_opt.cases import build_case, load_case
     from warp_opt.morph import amg, colour, constrained, kernels, units, warm_up
     warm_up(3)
     mods = (kernels, fem, constrained, colour, amg, units, predictor)
-
-    def signatures():
-        return {(m.__name__, n): set(v.signatures) for m in mods for n, v in vars(m).items()
-                if isinstance(v, CPUDispatcher)}
-    before = signatures()
+    before = _signatures(mods)
     case = load_case(Path(__file__).resolve().parents[1] / "cases" / "wedge3d.toml")
     case.tables["mesh"]["size"] = 0.6
     built = build_case(case)
@@ -222,7 +219,7 @@ def test_warm_up_leaves_nothing_to_compile_in_a_3d_morph():
     assert m.morph(built.motion).valid
     pred = [s["predictor"] for s in m._setups.values() if s["predictor"] is not None][-1]
     assert pred.stats["region_unknowns"] > 1000          # hierarchies above the coarsest level
-    new = {k for k, v in signatures().items() if v - before.get(k, set())}
+    new = {k for k, v in _signatures(mods).items() if v - before.get(k, set())}
     assert not new, f"compiled inside the morph: {sorted(new)}"
 
 
