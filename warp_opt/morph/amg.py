@@ -204,9 +204,9 @@ def product(a: sp.csr_matrix, x: np.ndarray) -> np.ndarray:
 
 
 @njit(cache=True, parallel=True)
-def _permute_rows(indptr, indices, data, rows, col_new, n_cols):
-    """CSR of m[rows][:, cols] with col_new[j] the new index of old column j (-1: not kept, never
-    the case here), each row's columns sorted."""
+def _permute_rows(indptr, indices, data, rows, col_new):
+    """CSR of m[rows][:, cols] with col_new[j] the new index of old column j (cols a permutation),
+    each row's columns sorted."""
     n = rows.shape[0]
     ptr = np.zeros(n + 1, dtype=np.int64)
     for r in range(n):
@@ -240,7 +240,7 @@ def _permuted(m: sp.spmatrix, rows: np.ndarray | None, cols: np.ndarray | None) 
     col_new = np.arange(n_cols, dtype=np.int64)
     if cols is not None:
         col_new[cols] = np.arange(len(cols))
-    ptr, idx, val = _permute_rows(m.indptr, m.indices, m.data.astype(float), rows, col_new, n_cols)
+    ptr, idx, val = _permute_rows(m.indptr, m.indices, m.data.astype(float), rows, col_new)
     return sp.csr_matrix((val, idx, ptr), shape=(len(rows), n_cols))
 
 
@@ -305,7 +305,7 @@ def _colour_order(a: sp.csr_matrix) -> tuple[np.ndarray, np.ndarray]:
 
 
 class VCycle:
-    """One symmetric V-cycle per call, on every column of an (n, k) right-hand side, k <= 3.
+    """One symmetric V-cycle per call, on every column of an (n, k) right-hand side.
 
     Built from a pyamg hierarchy (its matrices and aggregation operators).  Every level but
     the coarsest is renumbered colour by colour: a colour's rows are then contiguous and a

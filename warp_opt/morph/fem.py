@@ -209,7 +209,7 @@ def restiffened_values(points, cells, fallback, base_k, vol0, sign0, gamma):
 
     From the cofactors, as :func:`assemble_laplace`: an entry is k_e n_a . n_b / (d! |det|).  A cell
     degenerate on points (|det| <= 1e-12 |det on fallback|) takes its cofactors and volume from
-    fallback, as :func:`gradients` does.  One pass, in parallel: :func:`gradients` (inverse
+    fallback, as :func:`gradients` does; fallback is the base mesh, whose volumes are vol0.  One pass, in parallel: :func:`gradients` (inverse
     Jacobians) and :func:`element_matrices` took 0.14 s of each design of the 536 000-tetrahedron
     wedge, sequentially."""
     m_cells, k = cells.shape
@@ -222,7 +222,7 @@ def restiffened_values(points, cells, fallback, base_k, vol0, sign0, gamma):
         for c in range(ch * m_cells // chunks, (ch + 1) * m_cells // chunks):
             det = _normals(points, cells, c, nrm)
             signed = det
-            if abs(det) <= 1e-12 * abs(_det_only(fallback, cells, c)):
+            if abs(det) <= 1e-12 * fact * vol0[c]:
                 det = _normals(fallback, cells, c, nrm)
             vol = abs(det) / fact
             ratio = vol / vol0[c] if signed * sign0[c] > 0.0 else 0.0
@@ -237,24 +237,6 @@ def restiffened_values(points, cells, fallback, base_k, vol0, sign0, gamma):
                     out[i] = w * t
                     i += 1
     return out
-
-
-@njit(cache=True)
-def _det_only(points, cells, c):
-    """The determinant (2A, 6V) of cell c."""
-    d = points.shape[1]
-    v0 = cells[c, 0]
-    if d == 2:
-        ax, ay = points[cells[c, 1], 0] - points[v0, 0], points[cells[c, 1], 1] - points[v0, 1]
-        bx, by = points[cells[c, 2], 0] - points[v0, 0], points[cells[c, 2], 1] - points[v0, 1]
-        return ax * by - ay * bx
-    ax, ay, az = (points[cells[c, 1], 0] - points[v0, 0], points[cells[c, 1], 1] - points[v0, 1],
-                  points[cells[c, 1], 2] - points[v0, 2])
-    bx, by, bz = (points[cells[c, 2], 0] - points[v0, 0], points[cells[c, 2], 1] - points[v0, 1],
-                  points[cells[c, 2], 2] - points[v0, 2])
-    cx, cy, cz = (points[cells[c, 3], 0] - points[v0, 0], points[cells[c, 3], 1] - points[v0, 1],
-                  points[cells[c, 3], 2] - points[v0, 2])
-    return ax * (by * cz - bz * cy) - ay * (bx * cz - bz * cx) + az * (bx * cy - by * cx)
 
 
 @njit(cache=True)
