@@ -8,31 +8,45 @@ from conftest import structured_square
 from warp_opt import BoundaryMotion, Morpher, Rotate, Translate
 from warp_opt.morph import fem, predictor
 from warp_opt.morph.kernels import qualities
-from warp_opt.morph.predictor import _Factor, _gradients, _qdldl
+from warp_opt.morph.predictor import _Factor, _qdldl
 from warp_opt.quality import mean_ratio
 
 
-def _numpy_gradients(points, cells):
+def _gradients(points, cells, fallback=None):
+    """The reference P1 route in numpy: gradients (M, d+1, d), unsigned volumes and signed
+    determinants; a cell degenerate on points (|det| <= 1e-12 |det on fallback|) takes its
+    gradients and volume from fallback."""
     jac = np.swapaxes(points[cells[:, 1:]] - points[cells[:, :1]], 1, 2)
+    det = np.linalg.det(jac)
+    used = det.copy()
+    if fallback is not None:
+        jac0 = np.swapaxes(fallback[cells[:, 1:]] - fallback[cells[:, :1]], 1, 2)
+        det0 = np.linalg.det(jac0)
+        flat = np.abs(det) <= 1e-12 * np.abs(det0)
+        jac[flat], used[flat] = jac0[flat], det0[flat]
     inv = np.linalg.inv(jac)
-    return np.concatenate([-inv.sum(axis=1, keepdims=True), inv], axis=1), np.linalg.det(jac)
+    grads = np.concatenate([-inv.sum(axis=1, keepdims=True), inv], axis=1)
+    return grads, np.abs(used) / (2.0 if points.shape[1] == 2 else 6.0), det
+
+
+def _element_matrices(grads, vol, k):
+    """Flattened k_e V_e grad(N_a) . grad(N_b)."""
+    return (np.einsum("mad,mbd->mab", grads, grads) * (k * vol)[:, None, None]).ravel()
 
 
 @pytest.mark.parametrize("d", [2, 3])
-def test_compiled_gradients_and_element_matrices_match_numpy(d):
+def test_compiled_element_matrices_match_numpy(d):
+    """fem.restiffened_values on the base mesh (no stiffening: ratio 1) against the numpy route;
+    the determinants against numpy's; every row sums to zero (constants are in the null space)."""
     rng = np.random.default_rng(d)
     pts = rng.random((60, d))
     cells = np.array([rng.choice(60, d + 1, replace=False) for _ in range(50)])
-    grads, vol, det = fem.gradients(pts, cells, pts, False)
-    ref, ref_det = _numpy_gradients(pts, cells)
-    np.testing.assert_allclose(grads, ref, rtol=1e-10, atol=1e-10 * np.abs(ref).max())
-    np.testing.assert_allclose(det, ref_det, rtol=1e-12)
-    np.testing.assert_allclose(vol, np.abs(ref_det) / (2.0 if d == 2 else 6.0), rtol=1e-12)
+    grads, vol, det = _gradients(pts, cells)
+    np.testing.assert_allclose(fem.determinants(pts, cells), det, rtol=1e-12)
     k = rng.random(len(cells)) + 0.5
-    em = fem.element_matrices(grads, vol, k).reshape(len(cells), d + 1, d + 1)
-    np.testing.assert_allclose(em, np.einsum("mad,mbd->mab", ref, ref) * (k * vol)[:, None, None],
-                               rtol=1e-9, atol=1e-12 * np.abs(em).max())
-    # every row of an element Laplace matrix sums to zero (constants are in its null space)
+    em = fem.restiffened_values(pts, cells, pts, k, vol, np.sign(det), 2.0).reshape(len(cells), d + 1, d + 1)
+    ref = _element_matrices(grads, vol, k).reshape(em.shape)
+    np.testing.assert_allclose(em, ref, rtol=1e-9, atol=1e-12 * np.abs(em).max())
     np.testing.assert_allclose(em.sum(axis=2), 0.0, atol=1e-9 * np.abs(em).max())
 
 
@@ -43,9 +57,9 @@ def test_compiled_assembly_equals_the_coo_sum_of_element_matrices(naca_mesh):
     for mesh in (naca_mesh, elbow):
         top, cells, n = mesh.topology, mesh.cells, mesh.n_nodes
         grads, vol, det = _gradients(mesh.points, cells)
-        assert np.array_equal(fem.determinants(mesh.points, cells), det)
+        np.testing.assert_allclose(fem.determinants(mesh.points, cells), det, rtol=1e-10)
         kcell = np.random.default_rng(0).random(len(cells)) + 0.5
-        values = fem.element_matrices(grads, vol, kcell)
+        values = _element_matrices(grads, vol, kcell)
         indptr, indices = fem.laplace_pattern(top.node_ptr, top.node_adj)
         a = sp.csr_matrix((fem.assemble_laplace(mesh.points, cells, kcell, top.cell_ptr, top.cell_idx,
                                                 top.cell_loc, indptr, indices), indices, indptr), shape=(n, n))
@@ -60,15 +74,17 @@ def test_degenerate_cells_take_the_fallback_geometry():
     pts = np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 1.0]])
     flat = np.array([[0.0, 0.0], [1.0, 0.0], [2.0, 0.0]])
     cells = np.array([[0, 1, 2]])
-    g, vol, det = _gradients(flat, cells, fallback=pts)
-    g0, vol0, _ = _gradients(pts, cells)
-    assert det[0] == 0.0 and vol[0] == vol0[0]
-    np.testing.assert_array_equal(g, g0)
+    vol0 = np.array([0.5])
+    assert fem.determinants(flat, cells)[0] == 0.0
+    # gamma 0: no stiffening, so only the geometry differs: the base's
+    got = fem.restiffened_values(flat, cells, pts, np.ones(1), vol0, np.ones(1), 0.0)
+    want = fem.restiffened_values(pts, cells, pts, np.ones(1), vol0, np.ones(1), 0.0)
+    np.testing.assert_array_equal(got, want)
 
 
 @pytest.mark.parametrize("d", [2, 3])
 def test_restiffened_values_equal_the_gradient_route(d):
-    """fem.restiffened_values (cofactors, one pass) against gradients + element_matrices with the
+    """fem.restiffened_values (cofactors, one pass) against the numpy gradient route with the
     stiffening written out, on random cells moved at random, one of them collapsed (it takes the
     base geometry) and some inverted (ratio 0: the most stiffened)."""
     rng = np.random.default_rng(10 + d)
@@ -84,7 +100,7 @@ def test_restiffened_values_equal_the_gradient_route(d):
     ratio = np.where(det * sign0 > 0, vol / vol0, 0.0)
     assert np.any(ratio == 0.0)
     kcell = base_k * np.maximum(ratio, 1e-2) ** -2.0
-    want = fem.element_matrices(grads, vol, np.ascontiguousarray(kcell))
+    want = _element_matrices(grads, vol, kcell)
     got = fem.restiffened_values(x, cells, pts, base_k, vol0, sign0, 2.0)
     np.testing.assert_allclose(got, want, rtol=1e-9, atol=1e-12 * np.abs(want).max())
 

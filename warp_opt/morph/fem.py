@@ -1,5 +1,5 @@
-"""Linear (P1) finite-element kernels of the predictor: shape-function gradients, volumes and
-element Laplace matrices of triangles and tetrahedra, compiled.
+"""Linear (P1) finite-element kernels of the predictor: volumes, the assembled Laplace matrix and
+the re-stiffened element matrices of triangles and tetrahedra, compiled (from the cofactors).
 
 numpy's batched ``det`` and ``inv`` took 0.25 s per pass over a 320 000-triangle mesh
 (a quarter of a morph); the closed forms here take a few milliseconds.
@@ -22,75 +22,6 @@ def _jacobian(points, cells, c, jac):
     return (jac[0, 0] * (jac[1, 1] * jac[2, 2] - jac[1, 2] * jac[2, 1])
             - jac[0, 1] * (jac[1, 0] * jac[2, 2] - jac[1, 2] * jac[2, 0])
             + jac[0, 2] * (jac[1, 0] * jac[2, 1] - jac[1, 1] * jac[2, 0]))
-
-
-@njit(cache=True)
-def _inverse(jac, det, inv):
-    """inv = jac^-1 by the adjugate (d = 2 or 3)."""
-    d = jac.shape[0]
-    if d == 2:
-        inv[0, 0] = jac[1, 1] / det
-        inv[0, 1] = -jac[0, 1] / det
-        inv[1, 0] = -jac[1, 0] / det
-        inv[1, 1] = jac[0, 0] / det
-        return
-    for i in range(3):
-        for j in range(3):
-            a, b = (j + 1) % 3, (j + 2) % 3
-            c, e = (i + 1) % 3, (i + 2) % 3
-            inv[i, j] = (jac[a, c] * jac[b, e] - jac[a, e] * jac[b, c]) / det
-
-
-@njit(cache=True)
-def gradients(points, cells, fallback, use_fallback):
-    """P1 gradients (M, d+1, d) (row k: grad of the shape function of vertex k), unsigned
-    volumes (M,) and signed determinants (M,).  With use_fallback, cells degenerate on points
-    (|det| <= 1e-12 |det on fallback|) take their gradients and volume from fallback."""
-    m_cells, k = cells.shape
-    d = k - 1
-    fact = 2.0 if d == 2 else 6.0
-    grads = np.empty((m_cells, k, d))
-    vol = np.empty(m_cells)
-    dets = np.empty(m_cells)
-    jac = np.empty((d, d))
-    jac0 = np.empty((d, d))
-    inv = np.empty((d, d))
-    for c in range(m_cells):
-        det = _jacobian(points, cells, c, jac)
-        dets[c] = det
-        if use_fallback:
-            det0 = _jacobian(fallback, cells, c, jac0)
-            if abs(det) <= 1e-12 * abs(det0):
-                det = det0
-                jac[:, :] = jac0
-        _inverse(jac, det, inv)
-        vol[c] = abs(det) / fact
-        # grad of shape function k (k >= 1) is row k-1 of jac^-1; vertex 0 gets minus their sum
-        for m in range(d):
-            s = 0.0
-            for j in range(d):
-                grads[c, j + 1, m] = inv[j, m]
-                s += inv[j, m]
-            grads[c, 0, m] = -s
-    return grads, vol, dets
-
-
-@njit(cache=True)
-def element_matrices(grads, vol, kcell):
-    """Flattened element Laplace matrices k_e V_e grad(N_a) . grad(N_b), (M * (d+1)^2,)."""
-    m_cells, k, d = grads.shape
-    out = np.empty(m_cells * k * k)
-    i = 0
-    for c in range(m_cells):
-        w = kcell[c] * vol[c]
-        for a in range(k):
-            for b in range(k):
-                s = 0.0
-                for m in range(d):
-                    s += grads[c, a, m] * grads[c, b, m]
-                out[i] = w * s
-                i += 1
-    return out
 
 
 @njit(cache=True)
@@ -209,9 +140,9 @@ def restiffened_values(points, cells, fallback, base_k, vol0, sign0, gamma):
 
     From the cofactors, as :func:`assemble_laplace`: an entry is k_e n_a . n_b / (d! |det|).  A cell
     degenerate on points (|det| <= 1e-12 |det on fallback|) takes its cofactors and volume from
-    fallback, as :func:`gradients` does; fallback is the base mesh, whose volumes are vol0.  One pass, in parallel: :func:`gradients` (inverse
-    Jacobians) and :func:`element_matrices` took 0.14 s of each design of the 536 000-tetrahedron
-    wedge, sequentially."""
+    fallback; fallback is the base mesh, whose volumes are vol0.  One pass, in parallel: inverse
+    Jacobians, stored gradients and a second pass for the element matrices took 0.14 s of each
+    design of the 536 000-tetrahedron wedge, sequentially."""
     m_cells, k = cells.shape
     d = k - 1
     fact = 2.0 if d == 2 else 6.0

@@ -52,14 +52,6 @@ from . import amg, fem
 from .units import Units
 
 
-def _gradients(points: np.ndarray, cells: np.ndarray, fallback: np.ndarray | None = None):
-    """P1 shape-function gradients (M, d+1, d), unsigned volumes (M,) and signed determinants (M,).
-
-    Cells that are degenerate on ``points`` take their gradients from ``fallback`` points."""
-    use = fallback is not None
-    return fem.gradients(np.ascontiguousarray(points, dtype=float), cells, fallback if use else points, use)
-
-
 class _Factor:
     """Sparse direct solver of a symmetric positive definite predictor matrix.
 
