@@ -42,80 +42,41 @@ import scipy.sparse.linalg as spla
 from numba import njit
 from scipy.sparse.csgraph import reverse_cuthill_mckee
 
-try:
-    import qdldl as _qdldl
-except ImportError:          # optional: SuperLU is the fallback
-    _qdldl = None
-
 from ..mesh import Mesh
-from . import amg, fem
+from . import amg, cholesky, fem
 from .units import Units
 
 
 class _Factor:
-    """Sparse direct solver of a symmetric positive definite predictor matrix.
+    """Sparse direct solver of a symmetric positive definite predictor matrix: the supernodal
+    Cholesky of :mod:`.cholesky` after a geometric nested dissection (:mod:`.ordering`) of the
+    unknowns' points.
 
-    QDLDL (an LDL^T with AMD ordering) when the ``qdldl`` package is there, else SuperLU.
-    Measured on the 160 000-node cascade (docs/performance.md): the base matrix factorises
-    in 0.31 s against SuperLU's 0.58 s (COLAMD), a 54 000-unknown re-stiffened block in
-    0.08 s against 0.15 s, and a new matrix with the same pattern re-factorises (numerically
-    only, the ordering kept) in 0.04 s.
+    A matrix of the same pattern as the last one is re-factorised numerically only, with the
+    same ordering: the result is the same bit for bit as a fresh factorisation's.  It replaced
+    QDLDL (a simplicial LDL^T after AMD).  Measured on the cascade's base matrices side by side
+    (docs/performance.md), factorisation from scratch and numeric re-factorisation:
+    650 000 unknowns 1.79 and 0.85 s against QDLDL's 3.57 and 2.46 s; 160 000 unknowns 0.30 and
+    0.14 s against 0.31 and 0.19 s."""
 
-    The matrix is first renumbered by reverse Cuthill-McKee.  AMD then finds a fill just as
-    small (29.1 M against 29.4 M entries at 650 000 unknowns), but its tie-breaking follows the
-    input numbering, and from a banded one the factor's memory access is local: 2.96 s against
-    3.56 s there.  At 160 000 unknowns, where the factor fits the caches, it gains nothing and
-    the renumbering costs 0.04 s, so only matrices of at least ``RENUMBER_FROM`` unknowns get it."""
+    def __init__(self, a: sp.spmatrix, xy: np.ndarray):
+        self._chol = None
+        self.refactor(a, xy)
 
-    RENUMBER_FROM = 250_000
-
-    def __init__(self, a: sp.spmatrix):
-        self._ldl = None
-        self.refactor(a)
-
-    def refactor(self, a: sp.spmatrix) -> None:
+    def refactor(self, a: sp.spmatrix, xy: np.ndarray) -> None:
         # the matrices are symmetric: a CSR's arrays are those of its CSC
         a = sp.csc_matrix((a.data, a.indices, a.indptr), shape=a.shape) if a.format == "csr" else a.tocsc()
         a.sort_indices()
-        if _qdldl is None:
-            self._lu = spla.splu(a, permc_spec="COLAMD")
+        c = self._chol
+        if c is not None and (
+                (a.indptr is c.pattern[0] and a.indices is c.pattern[1])      # a fixed scatter's
+                or (np.array_equal(a.indptr, c.pattern[0]) and np.array_equal(a.indices, c.pattern[1]))):
+            c.refactor(a)
             return
-        same = self._ldl is not None and (
-            (a.indptr is self._pattern[0] and a.indices is self._pattern[1])      # a fixed scatter's
-            or (np.array_equal(a.indptr, self._pattern[0]) and np.array_equal(a.indices, self._pattern[1])))
-        if same:
-            self._upper.data[:] = a.data[self._take]
-            self._ldl.update(self._upper, upper=True)
-            return
-        self._pattern = (a.indptr, a.indices)
-        self._perm = None
-        # tag: where each entry comes from in a.data (+1), carried through the renumbering
-        tag = sp.csc_matrix((np.arange(1, a.nnz + 1, dtype=float), a.indices, a.indptr), shape=a.shape)
-        if a.shape[0] >= self.RENUMBER_FROM:
-            self._perm = reverse_cuthill_mckee(a, symmetric_mode=True).astype(np.int64)
-            tag = tag[self._perm][:, self._perm].tocsc()
-            tag.sort_indices()
-        # QDLDL factorises the upper triangle; given only that (upper=True) it skips its own
-        # scipy triu of the whole matrix on every update (1.2 ms per design of the optimisation case)
-        tag = sp.triu(tag, format="csc")
-        tag.sort_indices()
-        self._take = tag.data.astype(np.int64) - 1
-        self._upper = sp.csc_matrix((a.data[self._take], tag.indices, tag.indptr), shape=a.shape)
-        self._ldl = _qdldl.Solver(self._upper, upper=True)
-
-    def _solve1(self, b: np.ndarray) -> np.ndarray:
-        if self._perm is None:
-            return self._ldl.solve(np.ascontiguousarray(b))
-        x = np.empty_like(b)
-        x[self._perm] = self._ldl.solve(np.ascontiguousarray(b[self._perm]))
-        return x
+        self._chol = cholesky.Cholesky(a, xy)
 
     def solve(self, b: np.ndarray) -> np.ndarray:
-        if self._ldl is None:
-            return self._lu.solve(np.ascontiguousarray(b))
-        if b.ndim == 1:
-            return self._solve1(b)
-        return np.stack([self._solve1(b[:, j]) for j in range(b.shape[1])], axis=1)
+        return self._chol.solve(b)
 
 
 def _have_pyamg() -> bool:
@@ -159,6 +120,14 @@ class _Block:
     def n(self) -> int:
         return self.p.shape[1]
 
+    def coords(self, p: sp.csr_matrix) -> np.ndarray:
+        """A point of each unknown of the map p (its first entry's node), for the ordering."""
+        pc = p.tocsc()
+        first = pc.indices[pc.indptr[:-1]]
+        if self.comps is None:            # coupled: entries are node * d + component
+            first = first // self.owner.dim
+        return self.owner.mesh.points[first]
+
     @property
     def a0(self) -> sp.csr_matrix:
         """The base matrix of the block's unknowns, P^T K0 P (built when first needed, as the
@@ -174,7 +143,7 @@ class _Block:
         if self.lu0 is None and self.amg0 is None:
             self.owner.stats["factorisations"] += 1
             if self.owner.solver == "lu":
-                self.lu0 = _Factor(self.a0)
+                self.lu0 = _Factor(self.a0, self.coords(self.p))
             else:
                 self.amg0 = self.owner._amg(self.a0)
         return self.lu0 if self.lu0 is not None else self.amg0
@@ -270,9 +239,9 @@ class _Block:
             # factorisation of this morph only the numeric one is redone
             o.stats["factorisations"] += 1
             if self.ref is None:
-                self.ref = _Factor(a)
+                self.ref = _Factor(a, self.coords(self.pl))
             else:
-                self.ref.refactor(a)
+                self.ref.refactor(a, self.coords(self.pl))
             sol = self.ref.solve(rhs)
         else:
             # every increment's matrix gets its own AMG hierarchy (plain aggregation: cheap to
