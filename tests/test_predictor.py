@@ -7,7 +7,7 @@ import scipy.sparse.linalg as spla
 
 from conftest import structured_square
 from warp_opt import BoundaryMotion, Morpher, Rotate, Translate
-from warp_opt.morph import fem, predictor
+from warp_opt.morph import cholesky, fem, predictor
 from warp_opt.morph.kernels import qualities
 from warp_opt.morph.predictor import _Factor
 from warp_opt.quality import mean_ratio
@@ -174,20 +174,25 @@ def test_region_predictor_stays_close_to_the_global_one(naca_mesh):
     assert abs(local.report.quality["mean"] - result.report.quality["mean"]) < 1e-2
 
 
-def test_factor_solves_and_refactors_with_the_same_pattern():
+@pytest.mark.parametrize("supernodal", [False, True])
+def test_factor_solves_and_refactors_with_the_same_pattern(monkeypatch, supernodal):
+    if supernodal:                # the supernodal Cholesky, used from 100 000 unknowns
+        monkeypatch.setattr(_Factor, "SUPERNODAL_FROM", 1)
     mesh = structured_square(10, jitter=0.2)
     _, pred, _ = _predictor(mesh, BoundaryMotion([Rotate(mesh.group("top").nodes, 5.0, np.array([0.5, 0.5]))]))
     block = pred.blocks[0]
     a, xy = block.a0, block.coords(block.p)
     b = np.random.default_rng(1).random((a.shape[0], 2))
     f = _Factor(a, xy)
+    assert isinstance(f._f, cholesky.Cholesky) == supernodal
     np.testing.assert_allclose(f.solve(b), spla.spsolve(a.tocsc(), b), rtol=1e-10, atol=1e-12)
+    np.testing.assert_allclose(f.solve(b[:, 0]), spla.spsolve(a.tocsc(), b[:, 0]), rtol=1e-10, atol=1e-12)
     # a numeric re-factorisation with the same pattern solves the new matrix, with the same ordering
-    chol = f._chol
+    chol = f._f
     a2 = sp.csr_matrix((2.0 * a.data, a.indices, a.indptr), shape=a.shape)
     a2.data[a2.indices == np.repeat(np.arange(a.shape[0]), np.diff(a.indptr))] *= 1.5   # not a multiple of a
     f.refactor(a2, xy)
-    assert f._chol is chol
+    assert f._f is chol
     np.testing.assert_allclose(a2 @ f.solve(b), b, rtol=1e-10, atol=1e-10)
     # and is the same bit for bit as a fresh factorisation's
     np.testing.assert_array_equal(f.solve(b), _Factor(a2, xy).solve(b))

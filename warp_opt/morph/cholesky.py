@@ -131,7 +131,7 @@ def _supernodes(parent, count, relax_small, relax_mid, relax_big):
             total = k * (k + 1) // 2 + k * below
             zeros = total - (true_nnz + nnz_t)
             frac = zeros / total
-            if (k <= 8 and frac < relax_small) or (k <= 32 and frac < relax_mid) or frac < relax_big:
+            if k <= 4 or (k <= 16 and frac < relax_small) or (k <= 48 and frac < relax_mid) or frac < relax_big:
                 true_nnz += nnz_t
                 continue
         if t > 0:
@@ -333,6 +333,8 @@ def _numeric(indptr, indices, data, perm, iperm, sfirst, srows, sptr, lptr, chea
     rootbuf = np.empty(max(roff[ns], 1))
     ngroups = group_ptr.shape[0] - 1
     fail = np.zeros(ngroups + 1, np.int64)
+    if roots.shape[0] == 0:
+        ngroups = 0                  # all sequential (a small system): no thread launch
     for g in prange(ngroups):
         F = np.empty(front * front)
         pos = np.empty(n, np.int64)
@@ -449,41 +451,52 @@ def _schedule(sfirst, sptr, sparent, groups, pieces):
     return roots, group_ptr, sub_first, is_root, roff, top, chead, cnext
 
 
-@njit(cache=True, parallel=True)
-def _solve(lx, sfirst, srows, sptr, lptr, x):
-    """x (r, n) in the factor's numbering, one right-hand side per row (solved in parallel):
-    overwritten by L^-T L^-1 x."""
+@njit(cache=True)
+def _solve1(lx, sfirst, srows, sptr, lptr, y):
+    """y (n,) in the factor's numbering: overwritten by L^-T L^-1 y."""
     ns = sfirst.shape[0] - 1
-    for c in prange(x.shape[0]):
-        y = x[c]
-        for s in range(ns):
-            f = sfirst[s]
-            k = sfirst[s + 1] - f
-            u = sptr[s + 1] - sptr[s]
-            m = k + u
-            r0 = sptr[s]
-            for jj in range(k):
-                col = lptr[s] + jj * m
-                v = y[f + jj] / lx[col + jj]
-                y[f + jj] = v
-                for i in range(jj + 1, k):
-                    y[f + i] -= lx[col + i] * v
-                for t in range(u):
-                    y[srows[r0 + t]] -= lx[col + k + t] * v
-        for s in range(ns - 1, -1, -1):
-            f = sfirst[s]
-            k = sfirst[s + 1] - f
-            u = sptr[s + 1] - sptr[s]
-            m = k + u
-            r0 = sptr[s]
-            for jj in range(k - 1, -1, -1):
-                col = lptr[s] + jj * m
-                v = y[f + jj]
-                for i in range(jj + 1, k):
-                    v -= lx[col + i] * y[f + i]
-                for t in range(u):
-                    v -= lx[col + k + t] * y[srows[r0 + t]]
-                y[f + jj] = v / lx[col + jj]
+    for s in range(ns):
+        f = sfirst[s]
+        k = sfirst[s + 1] - f
+        u = sptr[s + 1] - sptr[s]
+        m = k + u
+        r0 = sptr[s]
+        for jj in range(k):
+            col = lptr[s] + jj * m
+            v = y[f + jj] / lx[col + jj]
+            y[f + jj] = v
+            for i in range(jj + 1, k):
+                y[f + i] -= lx[col + i] * v
+            for t in range(u):
+                y[srows[r0 + t]] -= lx[col + k + t] * v
+    for s in range(ns - 1, -1, -1):
+        f = sfirst[s]
+        k = sfirst[s + 1] - f
+        u = sptr[s + 1] - sptr[s]
+        m = k + u
+        r0 = sptr[s]
+        for jj in range(k - 1, -1, -1):
+            col = lptr[s] + jj * m
+            v = y[f + jj]
+            for i in range(jj + 1, k):
+                v -= lx[col + i] * y[f + i]
+            for t in range(u):
+                v -= lx[col + k + t] * y[srows[r0 + t]]
+            y[f + jj] = v / lx[col + jj]
+
+
+@njit(cache=True, parallel=True)
+def _solve(lx, sfirst, srows, sptr, lptr, x, parallel):
+    """x (r, n): one right-hand side per row, solved in parallel when ``parallel``."""
+    if parallel and x.shape[0] > 1:
+        for c in prange(x.shape[0]):
+            _solve1(lx, sfirst, srows, sptr, lptr, x[c])
+    else:
+        for c in range(x.shape[0]):
+            _solve1(lx, sfirst, srows, sptr, lptr, x[c])
+
+
+PARALLEL_FROM = 1_000          # unknowns
 
 
 class NotPositiveDefinite(ValueError):
@@ -499,7 +512,7 @@ class Cholesky:
         a = self._csc(a)
         self.n = a.shape[0]
         self.pattern = (a.indptr, a.indices)
-        nd = nested_dissection(a.indptr, a.indices, xy, leaf)
+        nd = nested_dissection(a.indptr, a.indices, xy, leaf, parallel_from=PARALLEL_FROM)
         iperm = np.empty_like(nd)
         iperm[nd] = np.arange(self.n)
         parent = _etree(a.indptr, a.indices, nd, iperm)
@@ -516,9 +529,12 @@ class Cholesky:
         (self.srows, self.sptr, self.sparent, self.lptr, self._front,
          self._peak) = _structure(a.indptr, a.indices, self.perm, self.iperm, self.sfirst, parent)
         self.nnz = int(count.sum())
-        groups = max(2, numba.get_num_threads())
+        # small systems run on one thread: a launch costs more than they take (the 500-design sweep
+        # of the compressor cascade ...)
+        groups, pieces = (max(2, numba.get_num_threads()), 4 * max(2, numba.get_num_threads())) \
+            if self.n >= PARALLEL_FROM else (1, 1)
         (self._roots, self._group_ptr, self._sub_first, self._is_root, self._roff, self._top,
-         self._chead, self._cnext) = _schedule(self.sfirst, self.sptr, self.sparent, groups, 4 * groups)
+         self._chead, self._cnext) = _schedule(self.sfirst, self.sptr, self.sparent, groups, pieces)
         self.refactor(a)
 
     @staticmethod
@@ -540,7 +556,7 @@ class Cholesky:
     def solve(self, b: np.ndarray) -> np.ndarray:
         one = b.ndim == 1
         x = np.ascontiguousarray(b.reshape(self.n, -1)[self.perm].T, dtype=float)
-        _solve(self.lx, self.sfirst, self.srows, self.sptr, self.lptr, x)
+        _solve(self.lx, self.sfirst, self.srows, self.sptr, self.lptr, x, self.n >= PARALLEL_FROM)
         out = np.empty((self.n, x.shape[0]))
         out[self.perm] = x.T
         return out[:, 0] if one else out

@@ -198,7 +198,7 @@ def _split_into(i, segs, out, base, leaf, indptr, indices, xy, dirs, quantiles, 
 
 
 @njit(cache=True, parallel=True)
-def _dissect(indptr, indices, xy, dirs, quantiles, leaf, sample, search):
+def _dissect(indptr, indices, xy, dirs, quantiles, leaf, sample, search, parallel_from):
     """Level by level: the segments of a level are split in parallel (they are disjoint, and so
     are the entries of the shared arrays they touch), so the ordering does not depend on the
     thread count."""
@@ -216,9 +216,14 @@ def _dissect(indptr, indices, xy, dirs, quantiles, leaf, sample, search):
     level = 0
     while ns > 0:
         base = level * (n + 1) + 1
-        for i in prange(ns):
-            _split_into(i, segs, out, base, leaf, indptr, indices, xy, dirs, quantiles, sample, search,
-                        nodes, buf, stamp, side, proj)
+        if ns > 1 and n >= parallel_from:
+            for i in prange(ns):
+                _split_into(i, segs, out, base, leaf, indptr, indices, xy, dirs, quantiles, sample, search,
+                            nodes, buf, stamp, side, proj)
+        else:                            # a thread launch per level costs more than a small graph's split
+            for i in range(ns):
+                _split_into(i, segs, out, base, leaf, indptr, indices, xy, dirs, quantiles, sample, search,
+                            nodes, buf, stamp, side, proj)
         j = 0
         for i in range(ns):
             lo = segs[i, 0]
@@ -241,9 +246,9 @@ def _dissect(indptr, indices, xy, dirs, quantiles, leaf, sample, search):
 
 
 def nested_dissection(indptr: np.ndarray, indices: np.ndarray, xy: np.ndarray, leaf: int = 16,
-                      search: int = 20_000) -> np.ndarray:
+                      search: int = 20_000, parallel_from: int = 20_000) -> np.ndarray:
     """Permutation (new -> old) of the vertices of a symmetric pattern (CSR or CSC arrays, the
     diagonal allowed) with coordinates xy (n, d): each segment of the output is one subgraph,
     split in place into [side 1 | side 2 | separator] down to ``leaf`` vertices."""
     xy = np.ascontiguousarray(xy, dtype=float)
-    return _dissect(indptr, indices, xy, directions(xy.shape[1]), _QUANTILES, leaf, _SAMPLE, search)
+    return _dissect(indptr, indices, xy, directions(xy.shape[1]), _QUANTILES, leaf, _SAMPLE, search, parallel_from)

@@ -38,45 +38,78 @@ from __future__ import annotations
 
 import numpy as np
 import scipy.sparse as sp
-import scipy.sparse.linalg as spla
+import qdldl
 from numba import njit
-from scipy.sparse.csgraph import reverse_cuthill_mckee
 
 from ..mesh import Mesh
 from . import amg, cholesky, fem
 from .units import Units
 
 
-class _Factor:
-    """Sparse direct solver of a symmetric positive definite predictor matrix: the supernodal
-    Cholesky of :mod:`.cholesky` after a geometric nested dissection (:mod:`.ordering`) of the
-    unknowns' points.
+class _Ldl:
+    """QDLDL: a simplicial LDL^T after its own approximate minimum degree ordering, for the
+    smaller systems, where it beats the supernodal Cholesky (see _Factor)."""
 
-    A matrix of the same pattern as the last one is re-factorised numerically only, with the
-    same ordering: the result is the same bit for bit as a fresh factorisation's.  It replaced
-    QDLDL (a simplicial LDL^T after AMD).  Measured on the cascade's base matrices side by side
-    (docs/performance.md), factorisation from scratch and numeric re-factorisation:
-    650 000 unknowns 1.79 and 0.85 s against QDLDL's 3.57 and 2.46 s; 160 000 unknowns 0.30 and
-    0.14 s against 0.31 and 0.19 s."""
+    def __init__(self, a: sp.csc_matrix):
+        self.pattern = (a.indptr, a.indices)
+        # tag: where each entry of the upper triangle comes from in a.data (+1).  QDLDL factorises
+        # the upper triangle; given only that (upper=True) it skips its own scipy triu of the
+        # whole matrix on every update (1.2 ms per design of the optimisation case)
+        tag = sp.triu(sp.csc_matrix((np.arange(1, a.nnz + 1, dtype=float), a.indices, a.indptr), shape=a.shape),
+                      format="csc")
+        tag.sort_indices()
+        self._take = tag.data.astype(np.int64) - 1
+        self._upper = sp.csc_matrix((a.data[self._take], tag.indices, tag.indptr), shape=a.shape)
+        self._ldl = qdldl.Solver(self._upper, upper=True)
+
+    def refactor(self, a: sp.csc_matrix) -> None:
+        self._upper.data[:] = a.data[self._take]
+        self._ldl.update(self._upper, upper=True)
+
+    def solve(self, b: np.ndarray) -> np.ndarray:
+        if b.ndim == 1:
+            return self._ldl.solve(np.ascontiguousarray(b))
+        return np.stack([self._ldl.solve(np.ascontiguousarray(b[:, j])) for j in range(b.shape[1])], axis=1)
+
+
+class _Factor:
+    """Sparse direct solver of a symmetric positive definite predictor matrix.
+
+    From ``SUPERNODAL_FROM`` unknowns, the supernodal Cholesky of :mod:`.cholesky` after a
+    geometric nested dissection of the unknowns' points (:mod:`.ordering`); below, QDLDL.
+    Measured side by side on the cascade's matrices (docs/performance.md), a factorisation from
+    scratch and a numeric re-factorisation:
+
+    * 650 000 unknowns: 1.74 and 0.82 s against QDLDL's 3.52 and 2.44 s;
+    * 160 000: 0.29 and 0.13 s against 0.32 and 0.19 s;
+    * 40 000: 52 and 18 ms against 46 and 20 ms;
+    * 1 700 (the sweep's regions): 1.6 and 0.34 ms against 1.2 and 0.23 ms.
+
+    At the smaller sizes the nested dissection's fill is 30-50 % above AMD's and the ordering is
+    40 % of the time, so QDLDL stays there.  A matrix of the same pattern as the last one is
+    re-factorised numerically only, with the same ordering: the result is the same bit for bit
+    as a fresh factorisation's."""
+
+    SUPERNODAL_FROM = 100_000
 
     def __init__(self, a: sp.spmatrix, xy: np.ndarray):
-        self._chol = None
+        self._f = None
         self.refactor(a, xy)
 
     def refactor(self, a: sp.spmatrix, xy: np.ndarray) -> None:
         # the matrices are symmetric: a CSR's arrays are those of its CSC
         a = sp.csc_matrix((a.data, a.indices, a.indptr), shape=a.shape) if a.format == "csr" else a.tocsc()
         a.sort_indices()
-        c = self._chol
-        if c is not None and (
-                (a.indptr is c.pattern[0] and a.indices is c.pattern[1])      # a fixed scatter's
-                or (np.array_equal(a.indptr, c.pattern[0]) and np.array_equal(a.indices, c.pattern[1]))):
-            c.refactor(a)
+        f = self._f
+        if f is not None and (
+                (a.indptr is f.pattern[0] and a.indices is f.pattern[1])      # a fixed scatter's
+                or (np.array_equal(a.indptr, f.pattern[0]) and np.array_equal(a.indices, f.pattern[1]))):
+            f.refactor(a)
             return
-        self._chol = cholesky.Cholesky(a, xy)
+        self._f = cholesky.Cholesky(a, xy) if a.shape[0] >= self.SUPERNODAL_FROM else _Ldl(a)
 
     def solve(self, b: np.ndarray) -> np.ndarray:
-        return self._chol.solve(b)
+        return self._f.solve(b)
 
 
 def _have_pyamg() -> bool:
