@@ -205,16 +205,19 @@ def _signatures(mods) -> dict:
             if isinstance(v, CPUDispatcher)}
 
 
-def test_warm_up_leaves_nothing_to_compile_in_a_morph(naca_mesh):
-    from warp_opt.morph import colour, constrained, kernels, laplace, repair, smart, warm_up
+def test_warm_up_leaves_nothing_to_compile_in_a_morph(naca_mesh, monkeypatch):
+    from warp_opt.morph import colour, constrained, kernels, laplace, ordering, repair, smart, warm_up
     warm_up(2)
-    mods = (kernels, fem, constrained, laplace, smart, repair, colour)
+    mods = (kernels, fem, constrained, laplace, smart, repair, colour, cholesky, ordering)
     before = _signatures(mods)
     air = naca_mesh.group("airfoil").nodes
-    # a mild motion (the linear predictor only) and one that is re-stiffened in a region
-    for motion in (BoundaryMotion([Rotate(air, 10.0, np.array([0.25, 0.0]))]), _naca_motion(naca_mesh)):
-        m = Morpher(naca_mesh)
-        assert m.morph(motion).valid
+    # a mild motion (the linear predictor only) and one that is re-stiffened in a region, with
+    # each factorisation (the supernodal one runs from 100 000 unknowns: here on every matrix)
+    for supernodal_from in (_Factor.SUPERNODAL_FROM, 1):
+        monkeypatch.setattr(_Factor, "SUPERNODAL_FROM", supernodal_from)
+        for motion in (BoundaryMotion([Rotate(air, 10.0, np.array([0.25, 0.0]))]), _naca_motion(naca_mesh)):
+            m = Morpher(naca_mesh)
+            assert m.morph(motion).valid
     assert [s["predictor"] for s in m._setups.values() if s["predictor"] is not None][-1].stats["region_cells"]
     new = {k for k, v in _signatures(mods).items() if v - before.get(k, set())}
     assert not new, f"compiled inside the morph: {sorted(new)}"

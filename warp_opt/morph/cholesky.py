@@ -560,3 +560,22 @@ class Cholesky:
         out = np.empty((self.n, x.shape[0]))
         out[self.perm] = x.T
         return out[:, 0] if one else out
+
+
+def compile_kernels() -> None:
+    """Compile (or load from numba's cache) every kernel for the index types the predictor's
+    matrices come with (int32 from scipy's products, int64 from its fixed-pattern scatter), on a
+    grid large enough for the parallel paths.  The warm-up morph's matrices are far below
+    ``predictor._Factor.SUPERNODAL_FROM``: without this the first large morph would compile
+    them."""
+    n = 40
+    g = sp.diags([-1.0, 2.0, -1.0], [-1, 0, 1], shape=(n, n))
+    a = (sp.kron(g, sp.eye(n)) + sp.kron(sp.eye(n), g) + 1e-3 * sp.eye(n * n)).tocsc()
+    a.sort_indices()
+    xy = np.stack(np.meshgrid(np.arange(n), np.arange(n), indexing="ij"), -1).reshape(-1, 2).astype(float)
+    for index in (np.int32, np.int64):
+        m = sp.csc_matrix((a.data, a.indices.astype(index), a.indptr.astype(index)), shape=a.shape)
+        c = Cholesky(m, xy)
+        c.refactor(m)
+        c.solve(np.ones((n * n, 2)))
+        c.solve(np.ones(n * n))

@@ -21,7 +21,7 @@ from ..boundary import BoundaryMotion, Translate, Treatment, snap_periodic, snap
 from ..errors import InputError
 from ..mesh import Mesh
 from ..quality import QualityStats, quality_stats
-from . import amg, constrained, laplace, smart
+from . import amg, cholesky, constrained, laplace, smart
 from .colour import colour_units
 from .kernels import count_inverted, qualities
 from .predictor import Predictor
@@ -170,6 +170,8 @@ def warm_up(dim: int) -> float:
     m.morph(BoundaryMotion([Translate(np.array([0]), 0.3 * (pts[corner] - pts[0]))]))
     if dim == 3:
         amg.compile_kernels()
+    else:
+        cholesky.compile_kernels()
     dt = time.perf_counter() - t0
     _JIT["done"].add(dim)
     _JIT["seconds"] += dt
