@@ -21,8 +21,8 @@ from __future__ import annotations
 
 import numpy as np
 import scipy.sparse as sp
-from numba import njit, prange
 import numba
+from numba import njit, prange
 
 from .ordering import nested_dissection
 
@@ -496,7 +496,7 @@ def _solve(lx, sfirst, srows, sptr, lptr, x, parallel):
             _solve1(lx, sfirst, srows, sptr, lptr, x[c])
 
 
-PARALLEL_FROM = 1_000          # unknowns
+PARALLEL_FROM = 1_000          # unknowns (see Cholesky.__init__)
 
 
 class NotPositiveDefinite(ValueError):
@@ -529,8 +529,9 @@ class Cholesky:
         (self.srows, self.sptr, self.sparent, self.lptr, self._front,
          self._peak) = _structure(a.indptr, a.indices, self.perm, self.iperm, self.sfirst, parent)
         self.nnz = int(count.sum())
-        # small systems run on one thread: a launch costs more than they take (the 500-design sweep
-        # of the compressor cascade ...)
+        # systems below PARALLEL_FROM run on one thread, where a thread launch costs as much as
+        # it saves (500 unknowns: the same either way; 2 000: the numeric part 0.36 ms on two
+        # threads against 0.56 ms on one)
         groups, pieces = (max(2, numba.get_num_threads()), 4 * max(2, numba.get_num_threads())) \
             if self.n >= PARALLEL_FROM else (1, 1)
         (self._roots, self._group_ptr, self._sub_first, self._is_root, self._roff, self._top,
