@@ -4,6 +4,8 @@ well below a banded ordering's."""
 import numba
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 from scipy.sparse.csgraph import reverse_cuthill_mckee
@@ -150,3 +152,31 @@ def test_not_positive_definite_is_refused():
     a = _laplacian(mesh) - 10.0 * sp.eye(mesh.n_nodes)
     with pytest.raises(NotPositiveDefinite):
         Cholesky(a.tocsc(), mesh.points)
+
+
+@settings(max_examples=40, deadline=None)
+@given(n=st.integers(3, 400), seed=st.integers(0, 2**31 - 1), aspect=st.sampled_from([1e-6, 1e-2, 1.0, 1e3]),
+       clustered=st.booleans())
+def test_random_delaunay_meshes(n, seed, aspect, clustered):
+    """Random point clouds (clustered ones with near-duplicate points, stretched ones), their
+    Delaunay triangulations' Laplacians: a valid ordering and an exact solve."""
+    from scipy.spatial import Delaunay
+    from warp_opt.mesh import Mesh
+    rng = np.random.default_rng(seed)
+    xy = rng.random((n, 2))
+    if clustered:
+        xy = np.vstack([xy[: n // 2], xy[: n - n // 2] + 1e-9 * rng.random((n - n // 2, 2))])
+    try:
+        cells = Delaunay(xy).simplices
+    except Exception:            # a degenerate cloud: nothing to triangulate
+        return
+    used = np.unique(cells)
+    remap = np.full(n, -1)
+    remap[used] = np.arange(len(used))
+    pts = xy[used] * np.array([1.0, aspect])
+    a = _laplacian(Mesh(pts, remap[cells]), seed % 1000).tocsc()
+    order = nested_dissection(a.indptr, a.indices, pts)
+    np.testing.assert_array_equal(np.sort(order), np.arange(len(used)))
+    b = rng.random((len(used), 2))
+    x = Cholesky(a, pts).solve(b)
+    np.testing.assert_allclose(a @ x, b, rtol=1e-8, atol=1e-8 * np.abs(b).max())

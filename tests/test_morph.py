@@ -95,7 +95,13 @@ def test_naca_rotation_30_and_half_chord_translation(naca_mesh):
     assert (mean_ratio(r.mesh.points, r.mesh.cells) >= 0.01).all()
 
 
-def test_equivariance_under_similarity(naca_mesh):
+@pytest.mark.parametrize("supernodal", [False, True])
+def test_equivariance_under_similarity(naca_mesh, monkeypatch, supernodal):
+    """Also with the supernodal Cholesky (used from 100 000 unknowns), whose nested dissection
+    cuts a rotated mesh along other lines: a different ordering, the same mesh to rounding."""
+    if supernodal:
+        from warp_opt.morph.predictor import _Factor
+        monkeypatch.setattr(_Factor, "SUPERNODAL_FROM", 1)
     air, d = _rotation_displacement(naca_mesh, -15.0)
     base = Morpher(naca_mesh).morph(BoundaryMotion([Displace(air, d)])).mesh.points
     th, s, t = 0.7, 3.7, np.array([5.0, -2.0])
