@@ -125,6 +125,19 @@ def test_small_and_odd_systems(n):
         np.testing.assert_allclose(a @ x, b, rtol=1e-10, atol=1e-10)
 
 
+def test_the_row_store_grows(naca_system):
+    """The analysis reserves 16 rows per unknown for the supernodes' row structures and doubles
+    the store when they need more: from a store of one entry, the same structure."""
+    a, xy = naca_system
+    c = Cholesky(a, xy)
+    parent = cholesky._etree(a.indptr, a.indices, c.perm, c.iperm)
+    full = cholesky._structure(a.indptr, a.indices, c.perm, c.iperm, c.sfirst, parent, 16 * c.n + 16)
+    grown = cholesky._structure(a.indptr, a.indices, c.perm, c.iperm, c.sfirst, parent, 1)
+    for x, y in zip(full, grown):
+        np.testing.assert_array_equal(x, y)
+    np.testing.assert_array_equal(full[0], c.srows)
+
+
 def test_disconnected_graph():
     mesh = structured_square(6)
     a1 = _laplacian(mesh)

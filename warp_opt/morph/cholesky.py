@@ -143,7 +143,7 @@ def _supernodes(parent, count, relax_small, relax_mid, relax_big):
 
 
 @njit(cache=True)
-def _structure(indptr, indices, perm, iperm, sfirst, parent):
+def _structure(indptr, indices, perm, iperm, sfirst, parent, cap):
     """Row structure below each supernode's diagonal block (sorted), supernode parents, and the
     sizes of the L storage, the largest front and the update stack's peak."""
     ns = sfirst.shape[0] - 1
@@ -167,8 +167,7 @@ def _structure(indptr, indices, perm, iperm, sfirst, parent):
             head[p] = s
     mark = np.full(n, -1, np.int64)
     sptr = np.zeros(ns + 1, np.int64)
-    cap = 16 * n + 16
-    srows = np.empty(cap, np.int64)
+    srows = np.empty(max(cap, 1), np.int64)        # grown by doubling when the rows outgrow it
     tmp = np.empty(n, np.int64)
     for s in range(ns):
         f = sfirst[s]
@@ -527,7 +526,8 @@ class Cholesky:
         count = _column_counts(a.indptr, a.indices, self.perm, self.iperm, parent)
         self.sfirst = _supernodes(parent, count, 0.8, 0.1, 0.05)
         (self.srows, self.sptr, self.sparent, self.lptr, self._front,
-         self._peak) = _structure(a.indptr, a.indices, self.perm, self.iperm, self.sfirst, parent)
+         self._peak) = _structure(a.indptr, a.indices, self.perm, self.iperm, self.sfirst, parent,
+                                                        16 * self.n + 16)
         self.nnz = int(count.sum())
         # systems below PARALLEL_FROM run on one thread, where a thread launch costs as much as
         # it saves (500 unknowns: the same either way; 2 000: the numeric part 0.36 ms on two
