@@ -249,6 +249,48 @@ def _update(F, m, j, r0, pcount):
 
 
 @njit(cache=True)
+def _update2(F, m, j, pcount):
+    """_update of columns j and j + 1 (rows from j and j + 1) in one pass over the pivot columns,
+    each entry summed in the same order as _update's, so the result is the same bit for bit: the
+    pivot columns are read once for two output columns."""
+    cj = j * m
+    cj1 = cj + m
+    p = 0
+    while p + 4 <= pcount:
+        c0 = p * m
+        c1 = c0 + m
+        c2 = c1 + m
+        c3 = c2 + m
+        b0 = F[j + c0]
+        b1 = F[j + c1]
+        b2 = F[j + c2]
+        b3 = F[j + c3]
+        e0 = F[j + 1 + c0]
+        e1 = F[j + 1 + c1]
+        e2 = F[j + 1 + c2]
+        e3 = F[j + 1 + c3]
+        F[cj + j] -= (F[c0 + j] * b0 + F[c1 + j] * b1) + (F[c2 + j] * b2 + F[c3 + j] * b3)
+        for i in range(j + 1, m):
+            a0 = F[c0 + i]
+            a1 = F[c1 + i]
+            a2 = F[c2 + i]
+            a3 = F[c3 + i]
+            F[cj + i] -= (a0 * b0 + a1 * b1) + (a2 * b2 + a3 * b3)
+            F[cj1 + i] -= (a0 * e0 + a1 * e1) + (a2 * e2 + a3 * e3)
+        p += 4
+    while p < pcount:
+        c0 = p * m
+        b0 = F[j + c0]
+        e0 = F[j + 1 + c0]
+        F[cj + j] -= F[c0 + j] * b0
+        for i in range(j + 1, m):
+            a0 = F[c0 + i]
+            F[cj + i] -= a0 * b0
+            F[cj1 + i] -= a0 * e0
+        p += 1
+
+
+@njit(cache=True)
 def _front(s, indptr, indices, data, perm, iperm, sfirst, srows, sptr, lptr, chead, cnext,
            is_root, roff, rootbuf, F, pos, lx, ustack, utop):
     """Factorise supernode s's front: its columns of A and its children's update matrices
@@ -306,7 +348,11 @@ def _front(s, indptr, indices, data, perm, iperm, sfirst, srows, sptr, lptr, che
         inv = 1.0 / d
         for i in range(jj + 1, m):
             F[jj * m + i] *= inv
-    for jj in range(k, m):
+    jj = k
+    while jj + 1 < m:
+        _update2(F, m, jj, k)
+        jj += 2
+    if jj < m:
         _update(F, m, jj, jj, k)
     lx[lptr[s]:lptr[s] + m * k] = F[:m * k]
     for jj in range(u):
