@@ -291,6 +291,21 @@ def _update2(F, m, j, pcount):
 
 
 @njit(cache=True)
+def _pivot(F, m, j):
+    """Column j of the panel from its updated values: the square root of the pivot, the rows below
+    divided by it.  False if the pivot is not positive."""
+    d = F[j * m + j]
+    if not d > 0.0:
+        return False
+    d = np.sqrt(d)
+    F[j * m + j] = d
+    inv = 1.0 / d
+    for i in range(j + 1, m):
+        F[j * m + i] *= inv
+    return True
+
+
+@njit(cache=True)
 def _front(s, indptr, indices, data, perm, iperm, sfirst, srows, sptr, lptr, chead, cnext,
            is_root, roff, rootbuf, F, pos, lx, ustack, utop):
     """Factorise supernode s's front: its columns of A and its children's update matrices
@@ -338,16 +353,27 @@ def _front(s, indptr, indices, data, perm, iperm, sfirst, srows, sptr, lptr, che
             for ii in range(jj, uc):
                 F[gj + pos[srows[r0 + ii]]] += src[ub + ii]
         ch = cnext[ch]
-    for jj in range(k):
-        _update(F, m, jj, jj, jj)
-        d = F[jj * m + jj]
-        if not d > 0.0:
-            return -1
-        d = np.sqrt(d)
-        F[jj * m + jj] = d
-        inv = 1.0 / d
-        for i in range(jj + 1, m):
-            F[jj * m + i] *= inv
+    # the panel, left-looking, two columns at a time: both take the pivots before them in one
+    # pass, then the second takes the first
+    jj = 0
+    while jj < k:
+        if jj + 1 < k:
+            _update2(F, m, jj, jj)
+            if not _pivot(F, m, jj):
+                return -1
+            c0 = jj * m
+            c1 = c0 + m
+            b = F[c0 + jj + 1]
+            for i in range(jj + 1, m):
+                F[c1 + i] -= F[c0 + i] * b
+            if not _pivot(F, m, jj + 1):
+                return -1
+            jj += 2
+        else:
+            _update(F, m, jj, jj, jj)
+            if not _pivot(F, m, jj):
+                return -1
+            jj += 1
     jj = k
     while jj + 1 < m:
         _update2(F, m, jj, k)
