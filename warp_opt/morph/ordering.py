@@ -44,7 +44,8 @@ def directions(d: int) -> np.ndarray:
 
 
 @njit(cache=True)
-def _split(lo, hi, tag, indptr, indices, xy, dirs, quantiles, sample, search, nodes, buf, stamp, side, proj):
+def _split(lo, hi, tag, indptr, indices, xy, dirs, quantiles, sample, search, nodes, buf, stamp, side, proj,
+           reach):
     """Split nodes[lo:hi] in place into [side 1 | side 2 | separator]; returns the sizes of the
     two sides (0, 0: not split)."""
     ndirs = dirs.shape[0]
@@ -75,6 +76,13 @@ def _split(lo, hi, tag, indptr, indices, xy, dirs, quantiles, sample, search, no
                 thr[k, q] = srt[min(ns - 1, int(quantiles[q] * ns))]
         for t in range(lo, hi):
             v = nodes[t]
+            near = False              # within its longest edge of a candidate line
+            for k in range(ndirs):
+                for q in range(nq):
+                    if abs(proj[v, k] - thr[k, q]) <= reach[v]:
+                        near = True
+            if not near:
+                continue
             for e in range(indptr[v], indptr[v + 1]):
                 w = indices[e]
                 if w <= v or stamp[w] != tag:
@@ -139,6 +147,8 @@ def _split(lo, hi, tag, indptr, indices, xy, dirs, quantiles, sample, search, no
     b2 = 0
     for t in range(lo, hi):
         v = nodes[t]
+        if abs(proj[v, bk] - cut) > reach[v]:
+            continue              # farther from the cut than its longest edge: none crosses it
         sv = side[v]
         for e in range(indptr[v], indptr[v + 1]):
             w = indices[e]
@@ -185,14 +195,14 @@ def _split(lo, hi, tag, indptr, indices, xy, dirs, quantiles, sample, search, no
 
 @njit(cache=True)
 def _split_into(i, segs, out, base, leaf, indptr, indices, xy, dirs, quantiles, sample, search,
-                nodes, buf, stamp, side, proj):
+                nodes, buf, stamp, side, proj, reach):
     lo = segs[i, 0]
     hi = segs[i, 1]
     out[i, 0] = 0
     out[i, 1] = 0
     if hi - lo > leaf:
         c1, c2 = _split(lo, hi, base + lo, indptr, indices, xy, dirs, quantiles, sample, search,
-                        nodes, buf, stamp, side, proj)
+                        nodes, buf, stamp, side, proj, reach)
         out[i, 0] = c1
         out[i, 1] = c2
 
@@ -208,6 +218,19 @@ def _dissect(indptr, indices, xy, dirs, quantiles, leaf, sample, search, paralle
     stamp = np.zeros(n, np.int64)        # segment membership: level * (n + 1) + lo + 1
     side = np.zeros(n, np.int8)
     proj = np.empty((n, dirs.shape[0]))
+    # each vertex's longest edge, a little enlarged: no edge of a vertex farther than that from a
+    # cut line crosses it (the cut directions are unit vectors), so the separator search skips it
+    reach = np.zeros(n)
+    for v in prange(n):
+        r = 0.0
+        for e in range(indptr[v], indptr[v + 1]):
+            w = indices[e]
+            s = 0.0
+            for j in range(xy.shape[1]):
+                dd = xy[w, j] - xy[v, j]
+                s += dd * dd
+            r = max(r, s)
+        reach[v] = np.sqrt(r) * (1.0 + 1e-9) + 1e-300
     segs = np.zeros((n + 1, 2), np.int64)
     nxt = np.zeros((n + 1, 2), np.int64)
     out = np.zeros((n + 1, 2), np.int64)
@@ -219,11 +242,11 @@ def _dissect(indptr, indices, xy, dirs, quantiles, leaf, sample, search, paralle
         if ns > 1 and n >= parallel_from:
             for i in prange(ns):
                 _split_into(i, segs, out, base, leaf, indptr, indices, xy, dirs, quantiles, sample, search,
-                            nodes, buf, stamp, side, proj)
+                            nodes, buf, stamp, side, proj, reach)
         else:                            # a thread launch per level costs more than a small graph's split
             for i in range(ns):
                 _split_into(i, segs, out, base, leaf, indptr, indices, xy, dirs, quantiles, sample, search,
-                            nodes, buf, stamp, side, proj)
+                            nodes, buf, stamp, side, proj, reach)
         j = 0
         for i in range(ns):
             lo = segs[i, 0]
