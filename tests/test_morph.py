@@ -97,7 +97,7 @@ def test_naca_rotation_30_and_half_chord_translation(naca_mesh):
 
 @pytest.mark.parametrize("supernodal", [False, True])
 def test_equivariance_under_similarity(naca_mesh, monkeypatch, supernodal):
-    """Also with the supernodal Cholesky (used from 100 000 unknowns), whose nested dissection
+    """Also with the supernodal Cholesky (used from 10 000 unknowns), whose nested dissection
     cuts a rotated mesh along other lines: a different ordering, the same mesh to rounding."""
     if supernodal:
         from warp_opt.morph.predictor import _Factor

@@ -176,7 +176,7 @@ def test_region_predictor_stays_close_to_the_global_one(naca_mesh):
 
 @pytest.mark.parametrize("supernodal", [False, True])
 def test_factor_solves_and_refactors_with_the_same_pattern(monkeypatch, supernodal):
-    if supernodal:                # the supernodal Cholesky, used from 100 000 unknowns
+    if supernodal:                # the supernodal Cholesky, used from 10 000 unknowns
         monkeypatch.setattr(_Factor, "SUPERNODAL_FROM", 1)
     mesh = structured_square(10, jitter=0.2)
     _, pred, _ = _predictor(mesh, BoundaryMotion([Rotate(mesh.group("top").nodes, 5.0, np.array([0.5, 0.5]))]))
@@ -212,7 +212,7 @@ def test_warm_up_leaves_nothing_to_compile_in_a_morph(naca_mesh, monkeypatch):
     before = _signatures(mods)
     air = naca_mesh.group("airfoil").nodes
     # a mild motion (the linear predictor only) and one that is re-stiffened in a region, with
-    # each factorisation (the supernodal one runs from 100 000 unknowns: here on every matrix)
+    # each factorisation (the supernodal one runs from 10 000 unknowns: here on every matrix)
     for supernodal_from in (_Factor.SUPERNODAL_FROM, 1):
         monkeypatch.setattr(_Factor, "SUPERNODAL_FROM", supernodal_from)
         for motion in (BoundaryMotion([Rotate(air, 10.0, np.array([0.25, 0.0]))]), _naca_motion(naca_mesh)):

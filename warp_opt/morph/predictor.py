@@ -77,20 +77,21 @@ class _Factor:
 
     From ``SUPERNODAL_FROM`` unknowns, the supernodal Cholesky of :mod:`.cholesky` after a
     geometric nested dissection of the unknowns' points (:mod:`.ordering`); below, QDLDL.
-    Measured side by side on the cascade's matrices (docs/performance.md), a factorisation from
-    scratch and a numeric re-factorisation:
+    Measured side by side on the cascade's matrices (docs/generated/factorisations.md), from
+    scratch, numerically re-factorised, and a solve of two right-hand sides:
 
-    * 650 000 unknowns: 1.74 and 0.82 s against QDLDL's 3.52 and 2.44 s;
-    * 160 000: 0.29 and 0.13 s against 0.32 and 0.19 s;
-    * 40 000: 52 and 18 ms against 46 and 20 ms;
-    * 1 700 (the sweep's regions): 1.6 and 0.34 ms against 1.2 and 0.23 ms.
+    * 650 000 unknowns: 1.35, 0.65 and 0.11 s against QDLDL's 3.51, 2.43 and 0.12 s;
+    * 54 000 (the 160 000-node cascade's region): 59, 21 and 5.2 ms against 69, 33 and 4.6 ms;
+    * 15 000: 13, 4.2 and 1.2 ms against 15, 6.1 and 0.9 ms;
+    * 5 300: 4.0, 1.1 and 0.4 ms against 4.1, 1.2 and 0.2 ms;
+    * 3 000 (cases/paper_fixed.toml): 2.4, 0.5 and 0.2 ms against 2.2, 0.6 and 0.1 ms.
 
-    At the smaller sizes the nested dissection's fill is 30-50 % above AMD's and the ordering is
-    40 % of the time, so QDLDL stays there.  A matrix of the same pattern as the last one is
-    re-factorised numerically only, with the same ordering: the result is the same bit for bit
-    as a fresh factorisation's."""
+    Below 10 000 the nested dissection's fill is 30-50 % above AMD's and our solves are slower,
+    so QDLDL stays there (the sweeps' regions: about 1 700 unknowns).  A matrix of the same
+    pattern as the last one is re-factorised numerically only, with the same ordering: the
+    result is the same bit for bit as a fresh factorisation's."""
 
-    SUPERNODAL_FROM = 100_000
+    SUPERNODAL_FROM = 10_000
 
     def __init__(self, a: sp.spmatrix, xy: np.ndarray):
         self._f = None
