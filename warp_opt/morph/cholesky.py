@@ -1,27 +1,29 @@
 """Supernodal multifrontal Cholesky factorisation of a sparse symmetric positive definite matrix.
 
 The 2D predictor solves with the same base matrix for every design and re-factorises a region's
-matrix (same pattern, new values) three times per design, so the factorisation is split in a
-symbolic part, once per pattern, and a numeric part:
+matrix (same pattern, new values) three times per design, so the factorisation is split in an
+analysis, once per pattern (:class:`Cholesky`'s constructor), and a numeric part:
 
-* symbolic (:func:`analyse`): a nested-dissection ordering (ordering.py), the elimination tree
-  and its postorder, the column counts (row subtrees), fundamental supernodes amalgamated while
-  few zeros are added, each supernode's row structure, and the workspace sizes;
+* analysis: a nested-dissection ordering (ordering.py), the elimination tree and its postorder,
+  the column counts (row subtrees), fundamental supernodes amalgamated while few zeros are
+  added, each supernode's row structure and the workspace sizes, and a split of the tree into
+  independent subtrees for the threads (:func:`_schedule`);
 * numeric (:meth:`Cholesky.refactor`): for each supernode in postorder a dense frontal matrix
   gathers its columns of A and its children's update matrices, its columns are factorised, and
-  its Schur complement goes on a stack for its parent.  Dense work is done in blocks of columns,
-  four at a time, so the inner loops are contiguous multiply-adds;
-* solve: forward and backward substitution by supernodes, any number of right-hand sides.
+  its Schur complement goes on a stack for its parent.  The kernels subtract four pivot columns
+  from two output columns per pass, so the inner loops are contiguous multiply-adds;
+* solve: forward and backward substitution by supernodes, one right-hand side per thread.
 
-Everything runs sequentially in compiled loops: the result is the same bit for bit on every run
-and thread count, and no BLAS thread pool is started (its spinning threads took the cores from
-numba's in the 3D morph, method.md).
+The subtrees are factorised in parallel, the top of the tree after them, and children's updates
+are always added in the same order: the factor is the same bit for bit for any split and thread
+count.  No BLAS is called, so no BLAS thread pool is started (its spinning threads took the cores
+from numba's in the 3D morph, method.md).
 """
 from __future__ import annotations
 
+import numba
 import numpy as np
 import scipy.sparse as sp
-import numba
 from numba import njit, prange
 
 from .ordering import nested_dissection

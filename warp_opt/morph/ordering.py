@@ -2,25 +2,27 @@
 
 The 2D predictor's matrices are graph Laplacians of triangle meshes.  Their Cholesky factor is
 cheapest when the mesh is cut in two by a small set of vertices (a separator), each half is
-ordered the same way, and the separator comes last.  Each cut here is a straight line: of four
-directions (0, 45, 90 and 135 degrees) and three positions (the 40, 50 and 60 % quantiles of
-the vertices along it), the one crossed by the fewest edges relative to its balance,
-cross / (4 f (1 - f)), f the fraction below it.  The separator is the side's vertices with an
+ordered the same way, and the separator comes last.  Each cut here is a straight line.  On a
+subgraph of at least ``search`` vertices it is, of four directions (0, 45, 90 and 135 degrees)
+and three positions (the 40, 50 and 60 % quantiles of the vertices along it), the one crossed by
+the fewest edges relative to its balance, cross / (4 f (1 - f)), f the fraction below it; on a
+smaller one, the median across its longest side.  The separator is the side's vertices with an
 edge across, taken from the side with fewer of them.
 
 Measured on the cascade's base matrices (docs/performance.md), the factorisation's work (the sum
-of squared column counts) at 160 000 and 650 000 unknowns:
+of squared column counts) at 160 000 and 650 000 unknowns, and the time to order them:
 
-* this ordering: 0.61 and 5.3 G;
-* QDLDL's approximate minimum degree: 0.69 and 8.4 G;
+* this ordering: 0.82 and 6.1 G, 0.06 and 0.35 s;
+* with the full search on every subgraph: 0.61 and 5.3 G, but 0.17 and 0.86 s;
+* QDLDL's approximate minimum degree: 0.69 and 8.5 G;
 * level sets of a breadth-first search as separators (George and Liu): 1.3 and 14 G, since a
   level through the blade's refined cells is long;
-* METIS through pymetis: 0.39 G, but it took 0.65 s at 160 000 unknowns to order (3.2 s at
+* METIS through pymetis: 0.39 G at 160 000 unknowns, but 0.65 s to order it (3.2 s at
   650 000), more than the whole factorisation.
 
-The cuts use node coordinates only to choose among candidate separators, and the separators are
-read off the graph, so any ordering the cuts give is valid; a rotated or scaled mesh gets an
-ordering of the same quality.
+The coordinates only choose among candidate separators, and the separators are read off the
+graph, so any cut gives a valid ordering; a scaled mesh gets the same ordering, a rotated one
+an ordering of the same quality (tested).
 """
 from __future__ import annotations
 
