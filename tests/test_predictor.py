@@ -182,8 +182,9 @@ def test_factor_solves_and_refactors_with_the_same_pattern(monkeypatch, supernod
     _, pred, _ = _predictor(mesh, BoundaryMotion([Rotate(mesh.group("top").nodes, 5.0, np.array([0.5, 0.5]))]))
     block = pred.blocks[0]
     a, xy = block.a0, block.coords(block.p)
+    points = lambda: xy                            # noqa: E731
     b = np.random.default_rng(1).random((a.shape[0], 2))
-    f = _Factor(a, xy)
+    f = _Factor(a, points)
     assert isinstance(f._f, cholesky.Cholesky) == supernodal
     np.testing.assert_allclose(f.solve(b), spla.spsolve(a.tocsc(), b), rtol=1e-10, atol=1e-12)
     np.testing.assert_allclose(f.solve(b[:, 0]), spla.spsolve(a.tocsc(), b[:, 0]), rtol=1e-10, atol=1e-12)
@@ -191,11 +192,11 @@ def test_factor_solves_and_refactors_with_the_same_pattern(monkeypatch, supernod
     chol = f._f
     a2 = sp.csr_matrix((2.0 * a.data, a.indices, a.indptr), shape=a.shape)
     a2.data[a2.indices == np.repeat(np.arange(a.shape[0]), np.diff(a.indptr))] *= 1.5   # not a multiple of a
-    f.refactor(a2, xy)
+    f.refactor(a2, points)
     assert f._f is chol
     np.testing.assert_allclose(a2 @ f.solve(b), b, rtol=1e-10, atol=1e-10)
     # and is the same bit for bit as a fresh factorisation's
-    np.testing.assert_array_equal(f.solve(b), _Factor(a2, xy).solve(b))
+    np.testing.assert_array_equal(f.solve(b), _Factor(a2, points).solve(b))
 
 
 def _signatures(mods) -> dict:

@@ -32,10 +32,10 @@ def captured(built, fade):
     got = {}
     orig = predictor._Factor.refactor
 
-    def refactor(self, a, xy):
+    def refactor(self, a, points):
         if a.shape[0] > 1 and a.shape[0] not in got:
-            got[a.shape[0]] = (sp.csc_matrix(a), np.array(xy))
-        return orig(self, a, xy)
+            got[a.shape[0]] = (sp.csc_matrix(a), np.array(points()))
+        return orig(self, a, points)
 
     predictor._Factor.refactor = refactor
     try:

@@ -93,11 +93,13 @@ class _Factor:
 
     SUPERNODAL_FROM = 10_000
 
-    def __init__(self, a: sp.spmatrix, xy: np.ndarray):
+    def __init__(self, a: sp.spmatrix, points):
         self._f = None
-        self.refactor(a, xy)
+        self.refactor(a, points)
 
-    def refactor(self, a: sp.spmatrix, xy: np.ndarray) -> None:
+    def refactor(self, a: sp.spmatrix, points) -> None:
+        """points(): the unknowns' coordinates, asked for only when a new pattern is ordered (a
+        region's re-factorisations, three per design, need none)."""
         # the matrices are symmetric: a CSR's arrays are those of its CSC
         a = sp.csc_matrix((a.data, a.indices, a.indptr), shape=a.shape) if a.format == "csr" else a.tocsc()
         a.sort_indices()
@@ -107,7 +109,7 @@ class _Factor:
                 or (np.array_equal(a.indptr, f.pattern[0]) and np.array_equal(a.indices, f.pattern[1]))):
             f.refactor(a)
             return
-        self._f = cholesky.Cholesky(a, xy) if a.shape[0] >= self.SUPERNODAL_FROM else _Ldl(a)
+        self._f = cholesky.Cholesky(a, points()) if a.shape[0] >= self.SUPERNODAL_FROM else _Ldl(a)
 
     def solve(self, b: np.ndarray) -> np.ndarray:
         return self._f.solve(b)
@@ -177,7 +179,7 @@ class _Block:
         if self.lu0 is None and self.amg0 is None:
             self.owner.stats["factorisations"] += 1
             if self.owner.solver == "lu":
-                self.lu0 = _Factor(self.a0, self.coords(self.p))
+                self.lu0 = _Factor(self.a0, lambda: self.coords(self.p))
             else:
                 self.amg0 = self.owner._amg(self.a0)
         return self.lu0 if self.lu0 is not None else self.amg0
@@ -272,10 +274,11 @@ class _Block:
             # an exact solve per increment: the same pattern every time, so after the first
             # factorisation of this morph only the numeric one is redone
             o.stats["factorisations"] += 1
+            points = lambda: self.coords(self.pl)      # noqa: E731
             if self.ref is None:
-                self.ref = _Factor(a, self.coords(self.pl))
+                self.ref = _Factor(a, points)
             else:
-                self.ref.refactor(a, self.coords(self.pl))
+                self.ref.refactor(a, points)
             sol = self.ref.solve(rhs)
         else:
             # every increment's matrix gets its own AMG hierarchy (plain aggregation: cheap to
