@@ -270,9 +270,11 @@ class Morpher:
         cells = self.mesh.cells
         act = np.ones(units.n_units, dtype=np.uint8) if active is None else active
         refused = np.zeros(units.n_units, dtype=np.uint8)
-        star_ok = np.zeros(units.n_units, dtype=np.uint8)   # star found valid (stays so under eq. (8))
         stats = np.zeros(4)
         inverted = count_inverted(x, cells)
+        # star found valid (it stays so under eq. (8)): with no cell inverted, every star is, and
+        # the first sweep need not gather a converged unit's star to find it out
+        star_ok = np.full(units.n_units, 1 if (inverted == 0 and o.check) else 0, dtype=np.uint8)
         best, since_best = inverted, 0
         for sweep in range(1, o.max_sweeps + 1):
             nxt = np.zeros(units.n_units, dtype=np.uint8)
