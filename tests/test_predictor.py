@@ -208,7 +208,7 @@ def _signatures(mods) -> dict:
 
 def test_warm_up_leaves_nothing_to_compile_in_a_morph(naca_mesh, monkeypatch):
     from warp_opt.morph import colour, constrained, kernels, laplace, ordering, repair, smart, warm_up
-    warm_up(2)
+    warm_up(2, large=True)
     mods = (kernels, fem, constrained, laplace, smart, repair, colour, cholesky, ordering)
     before = _signatures(mods)
     air = naca_mesh.group("airfoil").nodes

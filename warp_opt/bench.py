@@ -55,7 +55,7 @@ def measure_one(kind: str, size: float, delaunay: bool = False) -> dict:
     from .morph import Morpher, warm_up
 
     t0 = time.perf_counter()
-    jit = warm_up(2 if kind == "2d" else 3)
+    jit = warm_up(2 if kind == "2d" else 3, large=True)      # every size's kernels, before any timing
     case = _case(kind, size)
     tmp = tempfile.TemporaryDirectory()
     gmsh_file = None

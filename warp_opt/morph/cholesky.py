@@ -585,10 +585,14 @@ class Cholesky:
         a = self._csc(a)
         self.n = a.shape[0]
         self.pattern = (a.indptr, a.indices)
-        nd = nested_dissection(a.indptr, a.indices, xy, leaf, parallel_from=PARALLEL_FROM)
+        # the kernels see int64 indices only (scipy's products give int32): one compiled version
+        # of each
+        ip = self._ip = a.indptr.astype(np.int64, copy=False)
+        ix = self._ix = a.indices.astype(np.int64, copy=False)
+        nd = nested_dissection(ip, ix, xy, leaf, parallel_from=PARALLEL_FROM)
         iperm = np.empty_like(nd)
         iperm[nd] = np.arange(self.n)
-        parent = _etree(a.indptr, a.indices, nd, iperm)
+        parent = _etree(ip, ix, nd, iperm)
         post = _postorder(parent)
         self.perm = nd[post]
         self.iperm = np.empty_like(self.perm)
@@ -597,11 +601,10 @@ class Cholesky:
         ipost = np.empty_like(post)
         ipost[post] = np.arange(self.n)
         parent = np.where(parent[post] >= 0, ipost[np.maximum(parent[post], 0)], -1)
-        count = _column_counts(a.indptr, a.indices, self.perm, self.iperm, parent)
+        count = _column_counts(ip, ix, self.perm, self.iperm, parent)
         self.sfirst = _supernodes(parent, count, 0.8, 0.1, 0.05)
         (self.srows, self.sptr, self.sparent, self.lptr, self._front,
-         self._peak) = _structure(a.indptr, a.indices, self.perm, self.iperm, self.sfirst, parent,
-                                                        16 * self.n + 16)
+         self._peak) = _structure(ip, ix, self.perm, self.iperm, self.sfirst, parent, 16 * self.n + 16)
         self.nnz = int(count.sum())
         # systems below PARALLEL_FROM run on one thread, where a thread launch costs as much as
         # it saves (500 unknowns: the same either way; 2 000: the numeric part 0.36 ms on two
@@ -620,8 +623,9 @@ class Cholesky:
         return a
 
     def refactor(self, a: sp.spmatrix) -> None:
+        """The numeric part for a (the pattern of the matrix analysed, new values)."""
         a = self._csc(a)
-        self.lx = _numeric(a.indptr, a.indices, np.asarray(a.data, dtype=float), self.perm, self.iperm,
+        self.lx = _numeric(self._ip, self._ix, np.asarray(a.data, dtype=float), self.perm, self.iperm,
                            self.sfirst, self.srows, self.sptr, self.lptr, self._chead, self._cnext,
                            self._roots, self._group_ptr, self._sub_first, self._is_root, self._roff,
                            self._top, self._front, self._peak)
@@ -638,19 +642,15 @@ class Cholesky:
 
 
 def compile_kernels() -> None:
-    """Compile (or load from numba's cache) every kernel for the index types the predictor's
-    matrices come with (int32 from scipy's products, int64 from its fixed-pattern scatter), on a
-    grid large enough for the parallel paths.  The warm-up morph's matrices are far below
-    ``predictor._Factor.SUPERNODAL_FROM``: without this the first large morph would compile
-    them."""
+    """Compile (or load from numba's cache) every kernel, on a grid large enough for the parallel
+    paths.  The warm-up morph's matrices are far below ``predictor._Factor.SUPERNODAL_FROM``:
+    without this the first large morph would compile them (``warm_up(2, large=True)`` calls it)."""
     n = 40
     g = sp.diags([-1.0, 2.0, -1.0], [-1, 0, 1], shape=(n, n))
     a = (sp.kron(g, sp.eye(n)) + sp.kron(sp.eye(n), g) + 1e-3 * sp.eye(n * n)).tocsc()
     a.sort_indices()
     xy = np.stack(np.meshgrid(np.arange(n), np.arange(n), indexing="ij"), -1).reshape(-1, 2).astype(float)
-    for index in (np.int32, np.int64):
-        m = sp.csc_matrix((a.data, a.indices.astype(index), a.indptr.astype(index)), shape=a.shape)
-        c = Cholesky(m, xy)
-        c.refactor(m)
-        c.solve(np.ones((n * n, 2)))
-        c.solve(np.ones(n * n))
+    c = Cholesky(a, xy)
+    c.refactor(a)
+    c.solve(np.ones((n * n, 2)))
+    c.solve(np.ones(n * n))

@@ -24,7 +24,7 @@ from ..quality import QualityStats, quality_stats
 from . import amg, cholesky, constrained, laplace, smart
 from .colour import colour_units
 from .kernels import count_inverted, qualities
-from .predictor import Predictor
+from .predictor import Predictor, _Factor
 from .repair import repair
 from .units import Units, build_units, edge_lengths
 
@@ -143,8 +143,20 @@ class MorphResult:
 _JIT = {"seconds": 0.0, "done": set()}
 
 
-def warm_up(dim: int) -> float:
-    """Compile (or load from numba's cache) every kernel for dim; returns the seconds spent."""
+def warm_up(dim: int, large: bool = False) -> float:
+    """Compile (or load from numba's cache) every kernel for dim; returns the seconds spent.
+
+    large: also the 2D supernodal Cholesky's, used for systems of at least
+    ``_Factor.SUPERNODAL_FROM`` unknowns.  Compiling them takes 18 s on a machine's first run
+    (0.1 s from the cache after), which a user of smaller meshes never needs."""
+    if dim == 2 and large and "2-large" not in _JIT["done"]:
+        dt = warm_up(2)
+        t0 = time.perf_counter()
+        cholesky.compile_kernels()
+        _JIT["done"].add("2-large")
+        extra = time.perf_counter() - t0
+        _JIT["seconds"] += extra
+        return dt + extra
     if dim in _JIT["done"]:
         return 0.0
     t0 = time.perf_counter()
@@ -170,8 +182,6 @@ def warm_up(dim: int) -> float:
     m.morph(BoundaryMotion([Translate(np.array([0]), 0.3 * (pts[corner] - pts[0]))]))
     if dim == 3:
         amg.compile_kernels()
-    else:
-        cholesky.compile_kernels()
     dt = time.perf_counter() - t0
     _JIT["done"].add(dim)
     _JIT["seconds"] += dt
@@ -188,7 +198,9 @@ class Morpher:
 
     def __init__(self, mesh: Mesh, treatment: Treatment | None = None, *, _warm: bool = False, **options):
         self.options = MorphOptions(**options)
-        self.jit_seconds = 0.0 if _warm else warm_up(mesh.dim)
+        # a predictor system has at most dim unknowns per node (a coupled one)
+        large = mesh.dim * mesh.n_nodes >= _Factor.SUPERNODAL_FROM
+        self.jit_seconds = 0.0 if _warm else warm_up(mesh.dim, large=large)
         t0 = time.perf_counter()
         self.mesh = mesh
         self.treatment = treatment or Treatment()
