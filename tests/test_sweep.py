@@ -99,3 +99,34 @@ def test_sweep_text_output_and_errors(capsys, tmp_path):
     assert code == 2 and "not allowed with" in err
     code, out, err = run(capsys, "sweep", tmp_path / "none.toml", "--samples", 4)
     assert code == 2 and "no such file" in err
+
+
+def test_sweep_through_the_supernodal_cholesky(capsys, tmp_path, monkeypatch):
+    """Random designs with every predictor system factorised by the supernodal Cholesky (used from
+    10 000 unknowns; these meshes are smaller): the same verdict for every design as with QDLDL,
+    every feasible one valid, the qualities equal to rounding."""
+    from warp_opt.morph import cholesky
+    from warp_opt.morph.predictor import _Factor
+    case = write_case(tmp_path, name="supernodal")
+    q = "SELECT idx, status, G FROM evaluations ORDER BY idx"
+    rows = {}
+    built = []
+    original = cholesky.Cholesky.__init__
+
+    def counted(self, *args, **kwargs):
+        built.append(1)
+        original(self, *args, **kwargs)
+
+    monkeypatch.setattr(cholesky.Cholesky, "__init__", counted)
+    for label, threshold in (("ldl", _Factor.SUPERNODAL_FROM), ("cholesky", 1)):
+        monkeypatch.setattr(_Factor, "SUPERNODAL_FROM", threshold)
+        out_dir = tmp_path / label
+        code, out, err = run(capsys, "sweep", case, "--samples", 24, "--seed", 5, "--out", out_dir, "--json")
+        assert code == 0, err
+        s = json.loads(out)
+        assert s["failed"] == 0 and s["invalid_meshes"] == 0 and s["valid_meshes"] > 0
+        rows[label] = (s, sqlite3.connect(out_dir / "evaluations.sqlite").execute(q).fetchall(), len(built))
+    (s1, r1, n1), (s2, r2, n2) = rows["ldl"], rows["cholesky"]
+    assert n1 == 0 and n2 > n1          # the second sweep's systems did go through it
+    assert [r[:2] for r in r1] == [r[:2] for r in r2]
+    assert s2["quality_min"]["min"] == pytest.approx(s1["quality_min"]["min"], rel=1e-6)
