@@ -102,6 +102,21 @@ def _column_counts(indptr, indices, perm, iperm, parent):
 
 
 @njit(cache=True)
+def _children(parent):
+    """Children lists of a tree (head, next), each in descending order: the order in which the
+    numeric part takes its children's updates off the stack."""
+    n = parent.shape[0]
+    head = np.full(n, -1, np.int64)
+    nxt = np.full(n, -1, np.int64)
+    for s in range(n):
+        p = parent[s]
+        if p != -1:
+            nxt[s] = head[p]
+            head[p] = s
+    return head, nxt
+
+
+@njit(cache=True)
 def _supernodes(parent, count, relax_small, relax_mid, relax_big):
     """Column ranges of the supernodes: fundamental ones (a chain of single children whose
     columns shrink by one), then merged with the next one up the tree while the zeros added stay
@@ -159,14 +174,7 @@ def _structure(indptr, indices, perm, iperm, sfirst, parent, cap):
         p = parent[sfirst[s + 1] - 1]
         if p != -1:
             sparent[s] = snode[p]
-    # children lists
-    head = np.full(ns, -1, np.int64)
-    nxt = np.full(ns, -1, np.int64)
-    for s in range(ns - 1, -1, -1):
-        p = sparent[s]
-        if p != -1:
-            nxt[s] = head[p]
-            head[p] = s
+    head, nxt = _children(sparent)
     mark = np.full(n, -1, np.int64)
     sptr = np.zeros(ns + 1, np.int64)
     srows = np.empty(max(cap, 1), np.int64)        # grown by doubling when the rows outgrow it
@@ -470,14 +478,7 @@ def _schedule(sfirst, sptr, sparent, groups, pieces):
         if sparent[s] == -1:
             cand.append(s)
             whole += total_w[s]
-    # children lists
-    chead = np.full(ns, -1, np.int64)
-    cnext = np.full(ns, -1, np.int64)
-    for s in range(ns):
-        p = sparent[s]
-        if p != -1:
-            cnext[s] = chead[p]
-            chead[p] = s
+    chead, cnext = _children(sparent)
     for _ in range(4 * pieces):
         bi = -1
         bw = -1.0
@@ -569,6 +570,14 @@ def _solve(lx, sfirst, srows, sptr, lptr, x, parallel):
             _solve1(lx, sfirst, srows, sptr, lptr, x[c])
 
 
+def as_csc(a: sp.spmatrix) -> sp.csc_matrix:
+    """A symmetric matrix as CSC with sorted indices: a CSR's arrays are those of its CSC."""
+    a = sp.csc_matrix((a.data, a.indices, a.indptr), shape=a.shape) if a.format == "csr" else a.tocsc()
+    if not a.has_sorted_indices:
+        a.sort_indices()
+    return a
+
+
 PARALLEL_FROM = 1_000          # unknowns (see Cholesky.__init__)
 
 
@@ -582,7 +591,7 @@ class Cholesky:
     ``refactor(a)`` with a matrix of the same pattern redoes only the numeric part."""
 
     def __init__(self, a: sp.spmatrix, xy: np.ndarray, leaf: int = 16):
-        a = self._csc(a)
+        a = as_csc(a)
         self.n = a.shape[0]
         self.pattern = (a.indptr, a.indices)
         # the kernels see int64 indices only (scipy's products give int32): one compiled version
@@ -615,16 +624,9 @@ class Cholesky:
          self._chead, self._cnext) = _schedule(self.sfirst, self.sptr, self.sparent, groups, pieces)
         self.refactor(a)
 
-    @staticmethod
-    def _csc(a):
-        a = sp.csc_matrix((a.data, a.indices, a.indptr), shape=a.shape) if a.format == "csr" else a.tocsc()
-        if not a.has_sorted_indices:
-            a.sort_indices()
-        return a
-
     def refactor(self, a: sp.spmatrix) -> None:
         """The numeric part for a (the pattern of the matrix analysed, new values)."""
-        a = self._csc(a)
+        a = as_csc(a)
         self.lx = _numeric(self._ip, self._ix, np.asarray(a.data, dtype=float), self.perm, self.iperm,
                            self.sfirst, self.srows, self.sptr, self.lptr, self._chead, self._cnext,
                            self._roots, self._group_ptr, self._sub_first, self._is_root, self._roff,

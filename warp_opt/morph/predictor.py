@@ -100,9 +100,7 @@ class _Factor:
     def refactor(self, a: sp.spmatrix, points) -> None:
         """points(): the unknowns' coordinates, asked for only when a new pattern is ordered (a
         region's re-factorisations, three per design, need none)."""
-        # the matrices are symmetric: a CSR's arrays are those of its CSC
-        a = sp.csc_matrix((a.data, a.indices, a.indptr), shape=a.shape) if a.format == "csr" else a.tocsc()
-        a.sort_indices()
+        a = cholesky.as_csc(a)
         f = self._f
         if f is not None and (
                 (a.indptr is f.pattern[0] and a.indices is f.pattern[1])      # a fixed scatter's
