@@ -249,9 +249,8 @@ def _visit_units(x, todo, start, stop, stride, ms, me, u_ptr, u_nodes, node_unit
     vol0 = np.empty(ms)
     vol1 = np.empty(ms)
     grad = np.empty((ms, d))                 # the star's frame (kernels.star_frame)
-    fixed_l2 = np.empty(ms)
-    other = np.empty((ms, d, d))
-    pos = np.empty((ms, d))
+    l2f = np.empty(ms)
+    esum = np.empty((ms, d))
     dx = np.empty(d)
     dxs = np.empty(d)
     v = np.empty(d)
@@ -275,7 +274,7 @@ def _visit_units(x, todo, start, stop, stride, ms, me, u_ptr, u_nodes, node_unit
             # converged in a star found valid before: with the eq. (8) check no move (its own or a
             # neighbour's) inverts a valid cell, so the star is still valid and need not be gathered
             continue
-        inv0 = star_frame(x, us_verts, u, us_ptr, us_loc, vol0, grad, fixed_l2, other, pos)
+        inv0 = star_frame(x, us_verts, u, us_ptr, us_loc, vol0, grad, l2f, esum)
         if check and inv0 == 0:
             star_ok[u] = 1
         if inv0 == 0 and np.sqrt(step) <= tol * rmean:
@@ -286,7 +285,7 @@ def _visit_units(x, todo, start, stop, stride, ms, me, u_ptr, u_nodes, node_unit
         q0 = -np.inf
         s0 = -np.inf
         if guard > 0 and inv0 == 0:
-            q0, s0 = frame_quality(ns, d, vol0, fixed_l2, other, pos)
+            q0, s0 = frame_quality(ns, d, vol0, l2f)
             if guard < 2 or q0 < poor:
                 s0 = -np.inf      # a poor star: raising its worst cell is what matters
         if check and probe and q0 > -np.inf and guard_halvings < max_halvings:
@@ -299,11 +298,11 @@ def _visit_units(x, todo, start, stop, stride, ms, me, u_ptr, u_nodes, node_unit
             scale = 0.5 ** guard_halvings
             for m in range(d):
                 dxs[m] = dx[m] * scale
-            ok, inv1, quality_only = frame_check(ns, d, dxs, vol0, grad, fixed_l2, other, pos, inv0, q0, s0)
+            ok, inv1, quality_only = frame_check(ns, d, dxs, vol0, grad, l2f, esum, inv0, q0, s0)
             accepted = False
             if ok:
                 for n in range(guard_halvings):
-                    ok2, inv2, _ = frame_check(ns, d, dx, vol0, grad, fixed_l2, other, pos, inv0, q0, s0)
+                    ok2, inv2, _ = frame_check(ns, d, dx, vol0, grad, l2f, esum, inv0, q0, s0)
                     if ok2:
                         accepted = True
                         inv1 = inv2
@@ -320,7 +319,7 @@ def _visit_units(x, todo, start, stop, stride, ms, me, u_ptr, u_nodes, node_unit
                 for n in range(guard_halvings + 1, max_halvings + 1):
                     for m in range(d):
                         dx[m] *= 0.5
-                    ok, inv1, quality_only = frame_check(ns, d, dx, vol0, grad, fixed_l2, other, pos,
+                    ok, inv1, quality_only = frame_check(ns, d, dx, vol0, grad, l2f, esum,
                                                          inv0, q0, s0)
                     if ok:
                         accepted = True
@@ -330,7 +329,7 @@ def _visit_units(x, todo, start, stop, stride, ms, me, u_ptr, u_nodes, node_unit
         elif check:                                          # eq. (8): omega* = omega / 2^n
             accepted = False
             for n in range(max_halvings + 1):
-                ok, inv1, quality_only = frame_check(ns, d, dx, vol0, grad, fixed_l2, other, pos,
+                ok, inv1, quality_only = frame_check(ns, d, dx, vol0, grad, l2f, esum,
                                                      inv0, q0, s0)
                 if ok:
                     accepted = True

@@ -36,9 +36,8 @@ def repair_pass(x, u_ptr, u_nodes, node_unit, ue_ptr, ue_from, ue_to, us_ptr, us
     ms = max_star_size(us_ptr)
     vol0 = np.empty(ms)
     grad = np.empty((ms, d))                  # the star's frame (kernels.star_frame)
-    fixed_l2 = np.empty(ms)
-    other = np.empty((ms, d, d))
-    pos = np.empty((ms, d))
+    l2f = np.empty(ms)
+    esum = np.empty((ms, d))
     zero = np.zeros(d)
     dx = np.zeros(d)
     g = np.zeros(d)
@@ -61,13 +60,13 @@ def repair_pass(x, u_ptr, u_nodes, node_unit, ue_ptr, ue_from, ue_to, us_ptr, us
         norm = np.sqrt(np.sum(g * g))
         if norm == 0.0:
             continue
-        inv0 = star_frame(x, us_verts, u, us_ptr, us_loc, vol0, grad, fixed_l2, other, pos)
+        inv0 = star_frame(x, us_verts, u, us_ptr, us_loc, vol0, grad, l2f, esum)
         ns = us_ptr[u + 1] - us_ptr[u]
         step = 0.2 * rmean
         for n in range(12):
             for m in range(d):
                 dx[m] = step * g[m] / norm
-            ok, inv1, _ = frame_check(ns, d, dx, vol0, grad, fixed_l2, other, pos, inv0, -np.inf, -np.inf)
+            ok, inv1, _ = frame_check(ns, d, dx, vol0, grad, l2f, esum, inv0, -np.inf, -np.inf)
             if ok:
                 q1, _ = _worst_cell(x, us_verts, u, us_ptr, us_loc, dx)
                 if q1 > q0:
