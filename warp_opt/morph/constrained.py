@@ -382,8 +382,11 @@ def sweep(x, u_ptr, u_nodes, node_unit, ue_ptr, ue_from, ue_to, us_ptr, us_verts
 os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 
 # Work items per colour: a fixed number (not the thread count) so that the partition,
-# like the result, does not depend on the threads; units are dealt round-robin so that
-# a clustered active region is still split evenly.
+# like the result, does not depend on the threads.  Each item is a contiguous block of the
+# colour's active units: they are in unit order, so an item reads its stars' blocks of the unit
+# arrays in order (dealt round-robin instead, 64 units apart: the 1.2 M-tetrahedron duct's
+# smoothing 0.68 against 0.60 s, the 160 000-node cascade's 0.042 against 0.036 s, the same mesh).
+# Blocks of the *active* units hold equal counts, however clustered the active region is.
 _CHUNKS = 64
 # a colour with fewer active units gets one work item: a few visits are not worth waking
 # the other threads for (a guess, not tuned)
@@ -420,8 +423,8 @@ def sweep_coloured(x, u_ptr, u_nodes, node_unit, ue_ptr, ue_from, ue_to, us_ptr,
         c_rel = np.zeros(nch)
         c_dinv = np.zeros(nch, dtype=np.int64)
         for ch in prange(nch):
-            mv, rel, di = _visit_units(x, todo, ch, n, nch, ms, me, u_ptr, u_nodes, node_unit, ue_ptr,
-                                       ue_from, ue_to, us_ptr, us_verts, us_loc, basis, ndof, ue_w, ue_l0, b,
+            mv, rel, di = _visit_units(x, todo, ch * n // nch, (ch + 1) * n // nch, 1, ms, me, u_ptr,
+                                       u_nodes, node_unit, ue_ptr, ue_from, ue_to, us_ptr, us_verts, us_loc, basis, ndof, ue_w, ue_l0, b,
                                        nxt, omega, beta, tol, check, guard, max_halvings, guard_halvings,
                                        fade, poor, probe, refused, retry, star_ok)
             c_moved[ch] = mv
