@@ -72,7 +72,8 @@ def _direction(x, u, ue_ptr, ue_from, ue_to, ue_w, out, phi=1.0):
 def _unit_edges(x, u, ue_ptr, ue_from, ue_to, ue_w, ue_l0, fade, v, vec, length):
     """One pass over unit u's edges for a visit: (r_min, r_mean, phi), and v = _direction(..., phi)
     with the same arithmetic (the same bits).  Each edge is gathered and its length taken once
-    (vec, length: scratch of the largest unit's edge count).
+    (vec, length: scratch of the largest unit's edge count), into scalars rather than through a
+    loop over d (the 1.2 M-tetrahedron duct's smoothing 0.61 -> 0.56 s, the same mesh).
 
     phi = exp(-(strain / fade)^2), strain = mean |l / l0 - 1| over the unit's edges: 1 where the
     star kept its base shape (the anchored, base-preserving scheme), -> 0 where the morph
@@ -86,12 +87,22 @@ def _unit_edges(x, u, ue_ptr, ue_from, ue_to, ue_w, ue_l0, fade, v, vec, length)
     s = 0.0
     ns = 0
     for k in range(lo, hi):
-        l2 = 0.0
-        for m in range(d):
-            t = x[ue_to[k], m] - x[ue_from[k], m]
-            vec[k - lo, m] = t
-            l2 += t * t
-        ll = np.sqrt(l2)
+        a = ue_from[k]
+        b = ue_to[k]
+        if d == 3:
+            tx = x[b, 0] - x[a, 0]
+            ty = x[b, 1] - x[a, 1]
+            tz = x[b, 2] - x[a, 2]
+            vec[k - lo, 0] = tx
+            vec[k - lo, 1] = ty
+            vec[k - lo, 2] = tz
+            ll = np.sqrt(tx * tx + ty * ty + tz * tz)
+        else:
+            tx = x[b, 0] - x[a, 0]
+            ty = x[b, 1] - x[a, 1]
+            vec[k - lo, 0] = tx
+            vec[k - lo, 1] = ty
+            ll = np.sqrt(tx * tx + ty * ty)
         length[k - lo] = ll
         rsum += ll
         if ll < rmin:
@@ -100,14 +111,21 @@ def _unit_edges(x, u, ue_ptr, ue_from, ue_to, ue_w, ue_l0, fade, v, vec, length)
             s += abs(ll / ue_l0[k] - 1.0)
             ns += 1
     phi = 1.0 if fade <= 0.0 else np.exp(-((s / max(ns, 1)) / fade) ** 2)
-    for m in range(d):
-        v[m] = 0.0
+    v0 = 0.0
+    v1 = 0.0
+    v2 = 0.0
     for k in range(lo, hi):
         ll = length[k - lo]
         if ll > 0.0:
             inv = (phi * ue_w[k] + (1.0 - phi) / n) / ll
-            for m in range(d):
-                v[m] += vec[k - lo, m] * inv
+            v0 += vec[k - lo, 0] * inv
+            v1 += vec[k - lo, 1] * inv
+            if d == 3:
+                v2 += vec[k - lo, 2] * inv
+    v[0] = v0
+    v[1] = v1
+    if d == 3:
+        v[2] = v2
     return rmin, rsum / max(n, 1), phi
 
 
