@@ -6,6 +6,7 @@ import pytest
 from conftest import structured_square
 from warp_opt import BoundaryMotion, Morpher, Rotate
 from warp_opt.morph import constrained
+from warp_opt.morph.kernels import count_inverted
 from warp_opt.morph.colour import colour_units
 from warp_opt.morph.units import build_units
 
@@ -124,3 +125,96 @@ def test_parallel_morph_is_valid_and_as_good_as_the_sequential_one(naca_mesh):
         finally:
             numba.set_num_threads(keep)
         assert np.array_equal(one.mesh.points, par.mesh.points)
+
+
+def _periodic_square(n=8):
+    """A jittered square whose left and right columns are periodic pairs (units of two copies)."""
+    mesh = structured_square(n, jitter=0.2, seed=3)
+    idx = np.arange((n + 1) ** 2).reshape(n + 1, n + 1)
+    node_unit = np.full(mesh.n_nodes, -1)
+    inner = idx[1:n, 1:n].ravel()
+    node_unit[inner] = np.arange(len(inner))
+    node_unit[idx[0, 1:n]] = node_unit[idx[n, 1:n]] = len(inner) + np.arange(n - 1)
+    return mesh, node_unit, np.tile(np.eye(2), (len(inner) + n - 1, 1, 1))
+
+
+@pytest.mark.parametrize("kind", ["periodic", "naca", "cube"])
+def test_units_built_in_the_sweep_order_are_the_same_units_relabelled(kind, naca_mesh):
+    """build_units with an order: unit i is unit uorder[i], node j is node order[j], and every
+    copy, edge and star cell is the original's relabelled, in the same order."""
+    from conftest import structured_cube
+    from warp_opt.morph.colour import colour_mesh_units
+    from warp_opt.morph.units import sweep_order, unit_map
+    if kind == "periodic":
+        mesh, node_unit, basis = _periodic_square()
+    else:
+        mesh = naca_mesh if kind == "naca" else structured_cube(5)
+        s = Morpher(mesh, predictor=False)._setup(np.zeros(0, dtype=np.int64))
+        node_unit, basis = s["umap"].node_unit, s["umap"].basis
+    top = mesh.topology
+    units = build_units(top, node_unit, basis)
+    umap = unit_map(node_unit, basis, mesh.dim)
+    colours = colour_mesh_units(top, umap.node_unit, *umap.copies)
+    # colouring from the node graph: the colours of the built units' graph
+    assert all(np.array_equal(a, b) for a, b in zip(colours, colour_units(units.ue_ptr, units.ue_to, units.node_unit)))
+    uorder, order = sweep_order(top, umap, *colours)
+    assert np.array_equal(np.sort(uorder), np.arange(units.n_units))
+    assert np.array_equal(np.sort(order), np.arange(mesh.n_nodes))
+    lay = build_units(top, node_unit, basis, (uorder, order))
+    rank = np.empty_like(order)
+    rank[order] = np.arange(len(order))
+    for ptr, name in [("u_ptr", "u_nodes"), ("ue_ptr", "ue_from"), ("ue_ptr", "ue_to"), ("us_ptr", "us_verts"),
+                      ("us_ptr", "us_loc")]:
+        p_old, p_new = getattr(units, ptr), getattr(lay, ptr)
+        a_old, a_new = getattr(units, name), getattr(lay, name)
+        for i in range(0, lay.n_units, 7):
+            u = uorder[i]
+            block = a_old[p_old[u]:p_old[u + 1]]
+            assert np.array_equal(a_new[p_new[i]:p_new[i + 1]], block if name == "us_loc" else rank[block])
+    assert np.array_equal(lay.node_unit[rank], np.where(node_unit >= 0, np.argsort(uorder)[node_unit], -1))
+    assert np.array_equal(lay.basis, units.basis[uorder]) and np.array_equal(lay.ndof, units.ndof[uorder])
+    # each colour's units contiguous in the new numbering
+    colour = np.empty(units.n_units, dtype=np.int64)
+    colour[colours[1]] = np.repeat(np.arange(len(colours[0]) - 1), np.diff(colours[0]))
+    assert np.all(np.diff(colour[uorder]) >= 0)
+
+
+@pytest.mark.parametrize("periodic", [False, True])
+def test_the_sweep_layout_changes_no_bit(periodic, naca_mesh):
+    """The morpher's smoothing (on its own numbering of the units and nodes) is the coloured sweep
+    on the mesh's numbering, bit for bit, sweep after sweep."""
+    if periodic:
+        mesh, node_unit, basis = _periodic_square(10)
+        from warp_opt.boundary import Treatment
+
+        class Fixed(Treatment):
+            def build(self, mesh_, driven):
+                return node_unit, basis, []
+        m = Morpher(mesh, Fixed(), predictor=False)
+    else:
+        mesh = naca_mesh
+        m = Morpher(mesh, predictor=False)
+    s = m._setup(np.zeros(0, dtype=np.int64))
+    o = m.options
+    rng = np.random.default_rng(4)
+    x = mesh.points.copy()
+    free = s["units"].u_nodes
+    h = 0.05 * np.median(mesh.edge_lengths) if periodic else 2e-3
+    x[free] += rng.uniform(-h, h, (len(free), 2))
+    for u in range(s["units"].n_units):          # the copies of a unit move together
+        nodes = s["units"].u_nodes[s["units"].u_ptr[u]:s["units"].u_ptr[u + 1]]
+        x[nodes] = mesh.points[nodes] + (x[nodes[0]] - mesh.points[nodes[0]])
+    smoothed, history = m.smooth(x, sweeps=6)
+    n = s["units"].n_units
+    xr, act = x.copy(), np.ones(n, np.uint8)
+    # as the morpher starts: every star known valid when no cell is inverted (the NACA start is tangled)
+    star_ok = np.full(n, 1 if count_inverted(x, mesh.cells) == 0 else 0, np.uint8)
+    refused, stats = np.zeros(n, np.uint8), np.zeros(4)
+    for _ in range(len(history)):
+        nxt = np.zeros(n, np.uint8)
+        constrained.sweep_coloured(xr, *s["arrays"], s["w"], s["l0"], s["b"], act, nxt, o.omega, o.beta, o.tol,
+                                   o.check, int(o.guard), o.max_halvings, o.guard_halvings, o.fade, o.poor,
+                                   o.probe, refused, o.retry, star_ok, *s["colours"], stats)
+        act = nxt
+    assert stats[0] > 0 and len(history) >= 2
+    assert np.array_equal(smoothed, xr)

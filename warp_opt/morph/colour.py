@@ -59,3 +59,39 @@ def colour_units(ue_ptr: np.ndarray, ue_to: np.ndarray, node_unit: np.ndarray,
     col_ptr = np.concatenate([[0], np.cumsum(np.bincount(colour, minlength=n_colours))]).astype(np.int64)
     col_units = np.argsort(colour, kind="stable").astype(np.int64)
     return col_ptr, col_units
+
+
+@njit(cache=True)
+def _greedy_colours_of_copies(c_ptr, c_nodes, node_ptr, node_adj, node_unit):
+    """greedy_colours in unit order, a unit's neighbours read from its copies' rows of the node
+    graph instead of from built unit edges (the same neighbours, so the same colours)."""
+    n_units = c_ptr.shape[0] - 1
+    colour = np.full(n_units, -1, dtype=np.int64)
+    stamp = np.zeros(64, dtype=np.int64)
+    for u in range(n_units):
+        for c in range(c_ptr[u], c_ptr[u + 1]):
+            node = c_nodes[c]
+            for k in range(node_ptr[node], node_ptr[node + 1]):
+                w = node_unit[node_adj[k]]
+                if w >= 0 and w != u and colour[w] >= 0:
+                    cw = colour[w]
+                    if cw >= stamp.shape[0]:
+                        grown = np.zeros(2 * cw + 2, dtype=np.int64)
+                        grown[:stamp.shape[0]] = stamp
+                        stamp = grown
+                    stamp[cw] = u + 1
+        cu = 0
+        while cu < stamp.shape[0] and stamp[cu] == u + 1:
+            cu += 1
+        colour[u] = cu
+    return colour
+
+
+def colour_mesh_units(topology, node_unit: np.ndarray, c_ptr: np.ndarray, c_nodes: np.ndarray):
+    """colour_units for the units given by node_unit (copies c_ptr, c_nodes: units._copies), from the
+    mesh's node graph: the set-up colours its units before building their edge arrays."""
+    colour = _greedy_colours_of_copies(c_ptr, c_nodes, topology.node_ptr, topology.node_adj, node_unit)
+    n_colours = int(colour.max()) + 1 if len(colour) else 0
+    col_ptr = np.concatenate([[0], np.cumsum(np.bincount(colour, minlength=n_colours))]).astype(np.int64)
+    col_units = np.argsort(colour, kind="stable").astype(np.int64)
+    return col_ptr, col_units

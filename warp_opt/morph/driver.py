@@ -22,11 +22,11 @@ from ..errors import InputError
 from ..mesh import Mesh
 from ..quality import QualityStats, quality_stats
 from . import amg, cholesky, constrained, laplace, smart
-from .colour import colour_units
+from .colour import colour_mesh_units
 from .kernels import count_inverted, qualities
 from .predictor import Predictor, _Factor
 from .repair import repair
-from .units import Units, build_units, edge_lengths
+from .units import Units, build_units, edge_lengths, sweep_order, unit_map
 
 METHODS = ("constrained", "laplace", "smart")
 
@@ -188,6 +188,20 @@ def warm_up(dim: int, large: bool = False) -> float:
     return dt
 
 
+class _SetUp(dict):
+    """A set-up's entries (Morpher._setup); the missing ones are built when first asked for."""
+
+    def __init__(self, build):
+        super().__init__()
+        self._build = build
+
+    def __missing__(self, key):
+        if key not in ("layout", "units", "arrays", "w", "b", "l0"):
+            raise KeyError(key)
+        self._build(key)
+        return self[key]
+
+
 class Morpher:
     """Adapt one base mesh to many boundary motions.
 
@@ -212,14 +226,53 @@ class Morpher:
 
     # -- set-up (once per base mesh and set of driven nodes) ------------------------
     def _setup(self, driven: np.ndarray):
-        """Units, weights and predictor for this set of driven nodes (cached)."""
+        """Units, weights and predictor for this set of driven nodes (cached).
+
+        The default parallel sweep runs on its own numbering of the units and nodes (its
+        "layout", :func:`.units.sweep_order`); the unit arrays in the mesh's numbering, which
+        the other smoothers and the repair use, are built the first time one of them asks."""
         key = driven.tobytes()
         if key in self._setups:
             return self._setups[key]
         node_unit, basis, planes = self.treatment.build(self.mesh, driven)
-        units = build_units(self.mesh.topology, node_unit, basis)
-        x0 = self.mesh.points
-        ua = units.arrays()
+        umap = unit_map(node_unit, basis, self.mesh.dim)
+        setup = _SetUp(lambda name: self._build(setup, name))
+        setup.update({"umap": umap, "planes": planes, "node_unit": node_unit,
+                      "anchor": None, "use_anchor": self.options.anchor,    # the Laplacians' only: see _anchor
+                      "predictor": None,
+                      "colours": colour_mesh_units(self.mesh.topology, umap.node_unit, *umap.copies)})
+        if self.options.predictor:
+            o = self.options
+            setup["predictor"] = Predictor(self.mesh, umap, o.chi, o.gamma, cg_maxiter=o.cg_iterations,
+                                           rtol=o.cg_rtol, strain=o.region_strain, rings=o.region_rings,
+                                           restiffen_below=o.restiffen_below)
+        if self.options.method == "constrained" and self.options.parallel:
+            self._build(setup, "layout")      # the default smoother's: built now, with the rest of the set-up
+        self._setups[key] = setup
+        return setup
+
+    def _build(self, setup, key: str) -> None:
+        """A set-up's lazily built entries: "layout" (the parallel sweep's units and weights), or
+        the units in the mesh's numbering ("units", "arrays") and their weights ("w", "b", "l0")."""
+        umap = setup["umap"]
+        top = self.mesh.topology
+        if key == "layout":
+            order = sweep_order(top, umap, *setup["colours"])
+            units = build_units(top, umap.node_unit, umap.basis, order)
+            w, b, l0 = self._weights(units, self.mesh.points[order[1]])
+            setup["layout"] = {"order": order, "arrays": units.arrays(), "w": w, "b": b, "l0": l0,
+                               "colours": (setup["colours"][0], np.arange(umap.n_units, dtype=np.int64))}
+        elif key in ("units", "arrays"):
+            units = build_units(top, umap.node_unit, umap.basis)
+            setup.update(units=units, arrays=units.arrays())
+        else:
+            w, b, l0 = self._weights(setup["units"], self.mesh.points)
+            setup.update(w=w, b=b, l0=l0)
+
+    def _weights(self, units: Units, x0: np.ndarray):
+        """(w, b, l0): the smoother's edge weights and residual (constrained.py) and the edge
+        lengths, on the base points x0 numbered as the units' nodes."""
+        x0 = np.ascontiguousarray(x0, dtype=float)
         if self.options.weights == "base":
             w, b = constrained.calibrate(x0, units.ue_ptr, units.ue_from, units.ue_to, units.basis,
                                          units.ndof, 0.2)
@@ -229,18 +282,7 @@ class Morpher:
             b = constrained.residual(x0, units.ue_ptr, units.ue_from, units.ue_to, w)
         if not self.options.anchor:
             b = np.zeros_like(b)
-        l0 = edge_lengths(np.ascontiguousarray(x0, dtype=float), units.ue_from, units.ue_to)
-        setup = {"units": units, "arrays": ua, "w": w, "b": b, "l0": l0, "planes": planes,
-                 "anchor": None, "use_anchor": self.options.anchor,    # the Laplacians' only: see _anchor
-                 "predictor": None, "node_unit": node_unit,
-                 "colours": colour_units(units.ue_ptr, units.ue_to, units.node_unit)}
-        if self.options.predictor:
-            o = self.options
-            setup["predictor"] = Predictor(self.mesh, units, o.chi, o.gamma, cg_maxiter=o.cg_iterations,
-                                           rtol=o.cg_rtol, strain=o.region_strain, rings=o.region_rings,
-                                           restiffen_below=o.restiffen_below)
-        self._setups[key] = setup
-        return setup
+        return w, b, edge_lengths(x0, units.ue_from, units.ue_to)
 
     def _anchor(self, setup) -> np.ndarray:
         """The plain and smart Laplacians' anchor (the base mesh's own residual), computed the first
@@ -277,32 +319,45 @@ class Morpher:
         progress(sweep, inverted) is called after every sweep."""
         setup = setup or self._setup(np.zeros(0, dtype=np.int64))
         o = self.options
-        ua = setup["arrays"]
-        units: Units = setup["units"]
-        cells = self.mesh.cells
-        act = np.ones(units.n_units, dtype=np.uint8) if active is None else active
-        refused = np.zeros(units.n_units, dtype=np.uint8)
+        act = np.ones(setup["umap"].n_units, dtype=np.uint8) if active is None else active
+        inverted = count_inverted(x, self.mesh.cells)
+        if o.method == "constrained" and o.parallel:
+            # the parallel sweep runs on its own numbering of the nodes and units: x is copied in
+            # and out (2 ms at 1.2 M tetrahedra), the visits and their arithmetic are the same
+            lay = setup["layout"]
+            uorder, node_order = lay["order"]
+            xs = np.ascontiguousarray(x[node_order])
+            result = self._sweeps(xs, history, lay, act[uorder], inverted, progress, True)
+            x[node_order] = xs
+            return result
+        return self._sweeps(x, history, setup, act, inverted, progress, False)
+
+    def _sweeps(self, x, history, data, act, inverted, progress, coloured) -> tuple[int, bool]:
+        """_smooth's loop, on the arrays of data (the set-up, or its parallel layout)."""
+        o = self.options
+        ua = data["arrays"]
+        n_units = len(ua[0]) - 1
+        refused = np.zeros(n_units, dtype=np.uint8)
         stats = np.zeros(4)
-        inverted = count_inverted(x, cells)
         # star found valid (it stays so under eq. (8)): with no cell inverted, every star is, and
         # the first sweep need not gather a converged unit's star to find it out
-        star_ok = np.full(units.n_units, 1 if (inverted == 0 and o.check) else 0, dtype=np.uint8)
+        star_ok = np.full(n_units, 1 if (inverted == 0 and o.check) else 0, dtype=np.uint8)
         best, since_best = inverted, 0
         for sweep in range(1, o.max_sweeps + 1):
-            nxt = np.zeros(units.n_units, dtype=np.uint8)
-            if o.method == "constrained" and o.parallel and setup.get("colours") is not None:
-                constrained.sweep_coloured(x, *ua, setup["w"], setup["l0"], setup["b"], act, nxt,
+            nxt = np.zeros(n_units, dtype=np.uint8)
+            if coloured:
+                constrained.sweep_coloured(x, *ua, data["w"], data["l0"], data["b"], act, nxt,
                                            o.omega, o.beta, o.tol, o.check, int(o.guard), o.max_halvings,
                                            o.guard_halvings, o.fade, o.poor, o.probe, refused, o.retry,
-                                           star_ok, *setup["colours"], stats)
+                                           star_ok, *data["colours"], stats)
             elif o.method == "constrained":
-                constrained.sweep(x, *ua, setup["w"], setup["l0"], setup["b"], act, nxt, o.omega,
+                constrained.sweep(x, *ua, data["w"], data["l0"], data["b"], act, nxt, o.omega,
                                   o.beta, o.tol, o.check, int(o.guard), o.max_halvings, o.guard_halvings,
                                   o.fade, o.poor, o.probe, refused, o.retry, star_ok, stats)
             elif o.method == "laplace":
-                laplace.sweep(x, *ua, self._anchor(setup), act, nxt, o.omega, o.tol, stats)
+                laplace.sweep(x, *ua, self._anchor(data), act, nxt, o.omega, o.tol, stats)
             else:
-                smart.sweep(x, *ua, self._anchor(setup), act, nxt, o.omega, o.tol, stats)
+                smart.sweep(x, *ua, self._anchor(data), act, nxt, o.omega, o.tol, stats)
             inverted += int(stats[3])
             history.append(inverted)
             if progress is not None:
@@ -408,7 +463,7 @@ class Morpher:
         pred = setup["predictor"]
         if not self.options.smooth_region or pred is None or len(pred.region_cells) == 0:
             return None
-        act = np.zeros(setup["units"].n_units, dtype=np.uint8)
+        act = np.zeros(setup["umap"].n_units, dtype=np.uint8)
         nu = setup["node_unit"][self.mesh.cells[pred.region_cells].ravel()]
         act[nu[nu >= 0]] = 1
         return act

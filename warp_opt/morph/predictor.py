@@ -43,7 +43,7 @@ from numba import njit
 
 from ..mesh import Mesh
 from . import amg, cholesky, fem
-from .units import Units
+from .units import UnitMap
 
 
 class _Ldl:
@@ -340,7 +340,7 @@ class Predictor:
     the components are coupled through the units' bases in one vector system.
     """
 
-    def __init__(self, mesh: Mesh, units: Units, chi: float = 1.0, gamma: float = 2.0,
+    def __init__(self, mesh: Mesh, units: UnitMap, chi: float = 1.0, gamma: float = 2.0,
                  cg_maxiter: int = 120, solver: str = "auto", rtol: float = 1e-4, strain: float = 0.1,
                  rings: int = 6, restiffen_below: float | None = None):
         self.mesh = mesh
@@ -390,13 +390,13 @@ class Predictor:
         self.reset()
 
     @staticmethod
-    def _axis_freedoms(units: Units):
+    def _axis_freedoms(units: UnitMap):
         """(U, d) bool: which coordinate directions each unit may move in, or None when some
         unit's allowed directions are not coordinate axes."""
         free = np.zeros((units.n_units, units.basis.shape[1]), dtype=np.bool_)
         return free if _axis_rows(units.basis, units.ndof, free) else None
 
-    def _coupled_map(self, units: Units) -> sp.csr_matrix:
+    def _coupled_map(self, units: UnitMap) -> sp.csr_matrix:
         d, n = self.dim, self.mesh.n_nodes
         offs = np.concatenate([[0], np.cumsum(units.ndof)])
         rows, cols, vals = [], [], []

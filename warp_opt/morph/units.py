@@ -11,7 +11,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+import scipy.sparse as sp
 from numba import njit, prange
+from scipy.sparse.csgraph import reverse_cuthill_mckee
 
 from ..mesh import Topology
 
@@ -53,16 +55,30 @@ class Units:
                 self.us_ptr, self.us_verts, self.us_loc, self.basis, self.ndof)
 
 
-@njit(cache=True)
-def _stable_order(keys, ptr):
-    """The stable sort order of keys in [0, len(ptr) - 1) given their CSR pointer: a counting
-    sort, linear in len(keys) (numpy's stable argsort of int64 is a merge sort)."""
-    fill = ptr[:-1].copy()
-    order = np.empty(keys.shape[0], dtype=np.int64)
-    for i in range(keys.shape[0]):
-        order[fill[keys[i]]] = i
-        fill[keys[i]] += 1
-    return order
+@dataclass(frozen=True)
+class UnitMap:
+    """Which unit each node belongs to and how it may move, without the unit arrays: what the
+    predictor and the set-up need before (or without) building them.
+
+    node_unit : (N,) unit of each node, -1 fixed; basis : (U, d, d); ndof : (U,);
+    copies : (c_ptr, c_nodes), each unit's nodes (CSR, ascending)."""
+
+    node_unit: np.ndarray
+    basis: np.ndarray
+    ndof: np.ndarray
+    copies: tuple
+
+    @property
+    def n_units(self) -> int:
+        return len(self.ndof)
+
+
+def unit_map(node_unit: np.ndarray, basis: np.ndarray, dim: int) -> UnitMap:
+    node_unit = np.ascontiguousarray(node_unit, dtype=np.int64)
+    n_units = int(node_unit.max()) + 1 if node_unit.size and node_unit.max() >= 0 else 0
+    basis = np.ascontiguousarray(basis, dtype=np.float64).reshape(n_units, dim, dim)
+    ndof = np.count_nonzero(np.abs(basis).sum(axis=2) > 0, axis=1).astype(np.int64)
+    return UnitMap(node_unit, basis, ndof, _copies(node_unit, n_units))
 
 
 @njit(cache=True, parallel=True)
@@ -79,44 +95,140 @@ def edge_lengths(x, ue_from, ue_to):
     return out
 
 
-def _group(keys: np.ndarray, values: list[np.ndarray], n_groups: int):
-    """Sort values by key (stable) and return the CSR pointer and the sorted values."""
-    ptr = np.concatenate([[0], np.cumsum(np.bincount(keys, minlength=n_groups))]).astype(np.int64)
-    order = _stable_order(np.ascontiguousarray(keys, dtype=np.int64), ptr)
-    return ptr, [np.ascontiguousarray(v[order]) for v in values]
+@njit(cache=True)
+def _copies(node_unit, n_units):
+    """CSR of each unit's copies (nodes in ascending order)."""
+    ptr = np.zeros(n_units + 1, dtype=np.int64)
+    for n in range(node_unit.shape[0]):
+        if node_unit[n] >= 0:
+            ptr[node_unit[n] + 1] += 1
+    for u in range(n_units):
+        ptr[u + 1] += ptr[u]
+    fill = ptr[:-1].copy()
+    nodes = np.empty(ptr[n_units], dtype=np.int64)
+    for n in range(node_unit.shape[0]):
+        u = node_unit[n]
+        if u >= 0:
+            nodes[fill[u]] = n
+            fill[u] += 1
+    return ptr, nodes
 
 
-def _expand(ptr: np.ndarray, nodes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Entries ptr[n]..ptr[n+1] for every n in nodes: (owner node, entry index)."""
-    counts = ptr[nodes + 1] - ptr[nodes]
-    owner = np.repeat(nodes, counts)
-    start = np.repeat(ptr[nodes] - np.cumsum(counts) + counts, counts)
-    return owner, np.arange(counts.sum()) + start
+@njit(cache=True)
+def _offsets(c_ptr, c_nodes, uorder, entry_ptr):
+    """CSR pointer of the units in uorder's order: each unit's entries are its copies' entries."""
+    n = uorder.shape[0]
+    ptr = np.zeros(n + 1, dtype=np.int64)
+    for i in range(n):
+        u = uorder[i]
+        t = 0
+        for c in range(c_ptr[u], c_ptr[u + 1]):
+            t += entry_ptr[c_nodes[c] + 1] - entry_ptr[c_nodes[c]]
+        ptr[i + 1] = ptr[i] + t
+    return ptr
 
 
-def build_units(topology: Topology, node_unit: np.ndarray, basis: np.ndarray) -> Units:
+@njit(cache=True, parallel=True)
+def _fill(c_ptr, c_nodes, urank, rank, node_ptr, node_adj, cell_ptr, cell_idx, cell_loc, cells,
+          u_ptr, ue_ptr, us_ptr):
+    """The unit arrays with unit u at place urank[u] and the nodes relabelled by rank: each unit's
+    copies, edges (from each copy, in its adjacency order) and star cells (in its incidence order).
+    Units in parallel, in the mesh's order: the node graph is read in order and each unit's
+    blocks written where they go (iterated in the new order, the reads jumped: the 1.2 M-tetrahedron
+    duct's sweep layout took 0.15 s that way, 0.12 s this way, its units as numbered 0.09 s)."""
+    k = cells.shape[1]
+    u_nodes = np.empty(u_ptr[-1], dtype=np.int64)
+    ue_from = np.empty(ue_ptr[-1], dtype=np.int64)
+    ue_to = np.empty(ue_ptr[-1], dtype=np.int64)
+    us_verts = np.empty((us_ptr[-1], k), dtype=np.int32)
+    us_loc = np.empty(us_ptr[-1], dtype=np.int64)
+    for u in prange(urank.shape[0]):
+        i = urank[u]
+        pu, pe, ps = u_ptr[i], ue_ptr[i], us_ptr[i]
+        for c in range(c_ptr[u], c_ptr[u + 1]):
+            node = c_nodes[c]
+            u_nodes[pu] = rank[node]
+            pu += 1
+            for t in range(node_ptr[node], node_ptr[node + 1]):
+                ue_from[pe] = rank[node]
+                ue_to[pe] = rank[node_adj[t]]
+                pe += 1
+            for t in range(cell_ptr[node], cell_ptr[node + 1]):
+                cell = cell_idx[t]
+                for a in range(k):
+                    us_verts[ps, a] = rank[cells[cell, a]]
+                us_loc[ps] = cell_loc[t]
+                ps += 1
+    return u_nodes, ue_from, ue_to, us_verts, us_loc
+
+
+def build_units(topology: Topology, node_unit: np.ndarray, basis: np.ndarray,
+                order: tuple[np.ndarray, np.ndarray] | None = None) -> Units:
     """Build the unit arrays.
 
     node_unit : (N,) int, unit id of each node (0..U-1) or -1 when the node is fixed;
         several nodes with the same id are copies that move together.
     basis : (U, d, d) rows = allowed directions; rows past ndof are zero.
+    order : (uorder, node_order), to build them relabelled: unit i is unit uorder[i] and node j
+        the mesh's node node_order[j] (:func:`sweep_order`); default, as numbered.
+
+    Each star's cells are copied out in visiting order: a sweep reads a unit's star as one
+    contiguous block instead of one random row of the cell array per cell (3D, 1.2 M
+    tetrahedra, in the sweep's colour order: 1.9 -> 0.5 us per star gathered; 48 bytes per
+    tetrahedron).  One compiled pass, units in parallel (numpy's grouping by unit: 0.11 s).
     """
-    node_unit = np.ascontiguousarray(node_unit, dtype=np.int64)
-    n_units = int(node_unit.max()) + 1 if node_unit.size and node_unit.max() >= 0 else 0
-    basis = np.ascontiguousarray(basis, dtype=np.float64).reshape(n_units, topology.dim, topology.dim)
-    ndof = np.count_nonzero(np.abs(basis).sum(axis=2) > 0, axis=1).astype(np.int64)
-    movable = np.flatnonzero(node_unit >= 0)
-    u_ptr, (u_nodes,) = _group(node_unit[movable], [movable], n_units)
-    # edges from every copy to its neighbours, grouped by unit
-    owner, k = _expand(topology.node_ptr, movable)
-    ue_ptr, (ue_from, ue_to) = _group(node_unit[owner], [owner, topology.node_adj[k]], n_units)
-    # star cells of every copy, grouped by unit
-    owner, k = _expand(topology.cell_ptr, movable)
-    us_ptr, (us_cell, us_loc) = _group(node_unit[owner], [topology.cell_idx[k], topology.cell_loc[k]],
-                                       n_units)
-    # each star's cells copied out in visiting order: a sweep reads a unit's star as one
-    # contiguous block instead of one random row of the cell array per cell (3D, 1.2 M tetrahedra,
-    # in the sweep's colour order: 1.9 -> 0.5 us per star gathered; 48 bytes per tetrahedron)
-    us_verts = np.take(topology.cells.astype(np.int32), us_cell, axis=0)   # (fancy indexing: 8x slower)
-    return Units(u_ptr, u_nodes, node_unit, ue_ptr, ue_from.astype(np.int64), ue_to.astype(np.int64),
-                 us_ptr, us_verts, us_loc.astype(np.int64), basis, ndof)
+    umap = unit_map(node_unit, basis, topology.dim)
+    node_unit, basis, ndof, (c_ptr, c_nodes) = umap.node_unit, umap.basis, umap.ndof, umap.copies
+    n_units, n = umap.n_units, len(node_unit)
+    if order is None:
+        uorder = urank = np.arange(n_units, dtype=np.int64)
+        rank = np.arange(n, dtype=np.int64)
+    else:
+        uorder, node_order = (np.ascontiguousarray(a, dtype=np.int64) for a in order)
+        rank = np.empty(n, dtype=np.int64)
+        rank[node_order] = np.arange(n)
+        urank = np.empty(n_units, dtype=np.int64)
+        urank[uorder] = np.arange(n_units)
+        relabelled = np.full(n, -1, dtype=np.int64)
+        movable = node_unit >= 0
+        relabelled[rank[movable]] = urank[node_unit[movable]]
+        node_unit, basis, ndof = relabelled, np.ascontiguousarray(basis[uorder]), ndof[uorder]
+    u_ptr = _offsets(c_ptr, c_nodes, uorder, np.arange(n + 1, dtype=np.int64))
+    ue_ptr = _offsets(c_ptr, c_nodes, uorder, topology.node_ptr)
+    us_ptr = _offsets(c_ptr, c_nodes, uorder, topology.cell_ptr)
+    u_nodes, ue_from, ue_to, us_verts, us_loc = _fill(
+        c_ptr, c_nodes, urank, rank, topology.node_ptr, topology.node_adj, topology.cell_ptr,
+        topology.cell_idx, topology.cell_loc, topology.cells, u_ptr, ue_ptr, us_ptr)
+    return Units(u_ptr, u_nodes, node_unit, ue_ptr, ue_from, ue_to, us_ptr, us_verts, us_loc, basis, ndof)
+
+
+# -- the parallel sweep's layout --------------------------------------------------------------
+def sweep_order(topology: Topology, umap: UnitMap, col_ptr: np.ndarray,
+                col_units: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(uorder, node_order) for :func:`build_units`: the parallel sweep's copy of the units.
+
+    Each colour's units contiguous (a colour's sweep then reads its stars' blocks one after the
+    other instead of every twelfth), in reverse Cuthill-McKee order of the nodes inside a colour,
+    and the nodes renumbered in that order (a star's neighbours then lie close in memory; gmsh
+    numbers the duct's nodes so that an edge joins nodes a median of 25 000 apart).  The same
+    visits in the same colour order: the same mesh bit for bit.  The 1.2 M-tetrahedron duct's
+    smoothing took 0.57 s in the mesh's numbering, 0.39 s with the colours contiguous and 0.34 s
+    with the nodes renumbered too."""
+    n = len(topology.node_ptr) - 1
+    graph = sp.csr_matrix((np.ones(len(topology.node_adj), dtype=np.int8), topology.node_adj, topology.node_ptr),
+                          shape=(n, n))
+    node_order = reverse_cuthill_mckee(graph, symmetric_mode=True).astype(np.int64)
+    rank = np.empty(n, dtype=np.int64)
+    rank[node_order] = np.arange(n)
+    n_units = len(col_units)
+    colour = np.empty(n_units, dtype=np.int64)
+    colour[col_units] = np.repeat(np.arange(len(col_ptr) - 1), np.diff(col_ptr))
+    # a unit's place: its first node's in the new numbering
+    c_ptr, c_nodes = umap.copies
+    first = np.minimum.reduceat(rank[c_nodes], c_ptr[:-1]) if n_units else np.zeros(0, dtype=np.int64)
+    # units by that place (the places are distinct), then stably by colour (a radix sort of small
+    # integers; np.lexsort took 12 ms of the 160 000-node cascade's set-up)
+    by_first = np.full(n, -1, dtype=np.int64)
+    by_first[first] = np.arange(n_units)
+    seq = by_first[by_first >= 0]
+    return seq[np.argsort(colour[seq].astype(np.int16), kind="stable")].astype(np.int64), node_order
