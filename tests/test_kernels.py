@@ -5,11 +5,13 @@ from hypothesis import given, settings, strategies as st
 
 from warp_opt.morph.kernels import (cell_quality, cell_quality3, cell_volume, frame_check, frame_quality,
                                     mean_ratio_of, star_frame)
+from warp_opt.morph.units import EVEN
 
 
 def _star(rng, d, n_cells, scale):
     """A random star: cells (n_cells, d + 1) over random points, all sharing vertex 0 at a random
-    slot; positively oriented but for a random few in a third of the stars."""
+    slot; positively oriented but for a random few in a third of the stars.  Returns the points,
+    the cells and the star's rows (units.build_units: each cell evenly permuted, vertex 0 first)."""
     pts = rng.normal(size=(1 + d * n_cells, d)) * scale
     cells = np.empty((n_cells, d + 1), dtype=np.int32)
     loc = rng.integers(0, d + 1, n_cells).astype(np.int64)
@@ -24,7 +26,8 @@ def _star(rng, d, n_cells, scale):
         if (cell_volume(pts, cells, t, loc[t], zero) < 0) != (tangled and rng.random() < 0.2):
             a, b = [k for k in range(d + 1) if k != loc[t]][:2]
             cells[t, a], cells[t, b] = cells[t, b], cells[t, a]
-    return pts, cells, loc
+    rows = np.take_along_axis(cells, EVEN[d][loc], axis=1)
+    return pts, cells, loc, rows
 
 
 @settings(max_examples=60, deadline=None)
@@ -35,10 +38,10 @@ def test_frame_matches_direct_volumes_and_qualities(seed, d, n, log_scale):
     the frame (affine volume, expanded edge sums), equal the cell-by-cell evaluation."""
     rng = np.random.default_rng(seed)
     scale = 10.0 ** log_scale
-    x, cells, loc = _star(rng, d, n, scale)
+    x, cells, loc, rows = _star(rng, d, n, scale)
     ptr = np.array([0, n], dtype=np.int64)
     vol0, grad, l2, esum = np.empty(n), np.empty((n, d)), np.empty(n), np.empty((n, d))
-    inv = star_frame(x, cells, 0, ptr, loc, vol0, grad, l2, esum)
+    inv = star_frame(x, rows, 0, ptr, vol0, grad, l2, esum)
     zero = np.zeros(d)
     direct = np.array([cell_volume(x, cells, t, loc[t], zero) for t in range(n)])
     assert inv == int((direct <= 0).sum())
@@ -87,6 +90,7 @@ def test_regular_tetrahedron_frame_quality_is_one():
     cells = np.array([[0, 1, 2, 3]], dtype=np.int32)
     for loc in range(4):
         vol0, grad, l2, esum = np.empty(1), np.empty((1, 3)), np.empty(1), np.empty((1, 3))
-        star_frame(x, cells, 0, np.array([0, 1]), np.array([loc]), vol0, grad, l2, esum)
+        star_frame(x, np.take_along_axis(cells, EVEN[3][[loc]], axis=1), 0, np.array([0, 1]), vol0, grad, l2,
+                   esum)
         q, s = frame_quality(1, 3, vol0, l2)
         assert q == pytest.approx(1.0, abs=1e-14) and s == pytest.approx(1.0, abs=1e-14)

@@ -163,16 +163,24 @@ def test_units_built_in_the_sweep_order_are_the_same_units_relabelled(kind, naca
     lay = build_units(top, node_unit, basis, (uorder, order))
     rank = np.empty_like(order)
     rank[order] = np.arange(len(order))
-    for ptr, name in [("u_ptr", "u_nodes"), ("ue_ptr", "ue_from"), ("ue_ptr", "ue_to"), ("us_ptr", "us_verts"),
-                      ("us_ptr", "us_loc")]:
+    for ptr, name in [("u_ptr", "u_nodes"), ("ue_ptr", "ue_from"), ("ue_ptr", "ue_to"), ("us_ptr", "us_verts")]:
         p_old, p_new = getattr(units, ptr), getattr(lay, ptr)
         a_old, a_new = getattr(units, name), getattr(lay, name)
         for i in range(0, lay.n_units, 7):
             u = uorder[i]
             block = a_old[p_old[u]:p_old[u + 1]]
-            assert np.array_equal(a_new[p_new[i]:p_new[i + 1]], block if name == "us_loc" else rank[block])
+            assert np.array_equal(a_new[p_new[i]:p_new[i + 1]], rank[block])
     assert np.array_equal(lay.node_unit[rank], np.where(node_unit >= 0, np.argsort(uorder)[node_unit], -1))
     assert np.array_equal(lay.basis, units.basis[uorder]) and np.array_equal(lay.ndof, units.ndof[uorder])
+    # every star row: a cell of the mesh, evenly permuted (the same volume), the unit's copy first
+    vol = mesh.volumes()
+    cell_of = {tuple(sorted(c)): k for k, c in enumerate(mesh.cells.tolist())}
+    rows = units.us_verts
+    owner = np.repeat(np.arange(units.n_units), np.diff(units.us_ptr))
+    assert np.all(units.node_unit[rows[:, 0]] == owner)
+    from warp_opt.mesh import signed_volumes
+    k = np.array([cell_of[tuple(sorted(r))] for r in rows.tolist()])
+    np.testing.assert_allclose(signed_volumes(mesh.points, rows.astype(np.int64)), vol[k], rtol=1e-12, atol=0)
     # each colour's units contiguous in the new numbering
     colour = np.empty(units.n_units, dtype=np.int64)
     colour[colours[1]] = np.repeat(np.arange(len(colours[0]) - 1), np.diff(colours[0]))

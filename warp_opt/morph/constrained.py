@@ -254,7 +254,7 @@ def _record_move(u, dx, rmean, tol, inv1, ue_ptr, ue_to, node_unit, nxt, refused
 
 @njit(cache=True)
 def _visit_units(x, todo, start, stop, stride, ms, me, u_ptr, u_nodes, node_unit, ue_ptr, ue_from, ue_to,
-                 us_ptr, us_verts, us_loc, basis, ndof, ue_w, ue_l0, b, nxt, omega, beta, tol, check, guard,
+                 us_ptr, us_verts, basis, ndof, ue_w, ue_l0, b, nxt, omega, beta, tol, check, guard,
                  max_halvings, guard_halvings, fade, poor, probe, refused, retry, star_ok):
     """Visit the units todo[start:stop:stride] in that order; returns (moved, max rel move, d_inverted).
 
@@ -292,7 +292,7 @@ def _visit_units(x, todo, start, stop, stride, ms, me, u_ptr, u_nodes, node_unit
             # converged in a star found valid before: with the eq. (8) check no move (its own or a
             # neighbour's) inverts a valid cell, so the star is still valid and need not be gathered
             continue
-        inv0 = star_frame(x, us_verts, u, us_ptr, us_loc, vol0, grad, l2f, esum)
+        inv0 = star_frame(x, us_verts, u, us_ptr, vol0, grad, l2f, esum)
         if check and inv0 == 0:
             star_ok[u] = 1
         if inv0 == 0 and np.sqrt(step) <= tol * rmean:
@@ -359,7 +359,7 @@ def _visit_units(x, todo, start, stop, stride, ms, me, u_ptr, u_nodes, node_unit
                 for m in range(d):
                     dx[m] *= 0.5
         else:
-            inv1 = star_volumes(x, us_verts, u, us_ptr, us_loc, dx, vol1)
+            inv1 = star_volumes(x, us_verts, u, us_ptr, dx, vol1)
         if not accepted:
             if inv0 > 0:
                 flag_neighbours(u, ue_ptr, ue_to, node_unit, nxt)
@@ -376,14 +376,14 @@ def _visit_units(x, todo, start, stop, stride, ms, me, u_ptr, u_nodes, node_unit
 
 
 @njit(cache=True)
-def sweep(x, u_ptr, u_nodes, node_unit, ue_ptr, ue_from, ue_to, us_ptr, us_verts, us_loc,
+def sweep(x, u_ptr, u_nodes, node_unit, ue_ptr, ue_from, ue_to, us_ptr, us_verts,
           basis, ndof, ue_w, ue_l0, b, act, nxt, omega, beta, tol, check, guard, max_halvings,
           guard_halvings, fade, poor, probe, refused, retry, star_ok, stats):
     """One Gauss-Seidel sweep over the active units.  stats <- [visited, moved, max rel move, d_inverted]."""
     todo = np.flatnonzero(act)
     moved, maxrel, dinv = _visit_units(x, todo, 0, todo.shape[0], 1, max_star_size(us_ptr),
                                        max_star_size(ue_ptr), u_ptr, u_nodes, node_unit, ue_ptr, ue_from,
-                                       ue_to, us_ptr, us_verts, us_loc, basis, ndof, ue_w, ue_l0, b, nxt, omega, beta, tol, check, guard,
+                                       ue_to, us_ptr, us_verts, basis, ndof, ue_w, ue_l0, b, nxt, omega, beta, tol, check, guard,
                                        max_halvings, guard_halvings, fade, poor, probe, refused, retry,
                                        star_ok)
     stats[0] = todo.shape[0]
@@ -412,7 +412,7 @@ _MIN_PARALLEL = 64
 
 
 @njit(parallel=True, cache=True)
-def sweep_coloured(x, u_ptr, u_nodes, node_unit, ue_ptr, ue_from, ue_to, us_ptr, us_verts, us_loc,
+def sweep_coloured(x, u_ptr, u_nodes, node_unit, ue_ptr, ue_from, ue_to, us_ptr, us_verts,
                    basis, ndof, ue_w, ue_l0, b, act, nxt, omega, beta, tol, check, guard, max_halvings,
                    guard_halvings, fade, poor, probe, refused, retry, star_ok, col_ptr, col_units, stats):
     """One multicolour Gauss-Seidel sweep: colours in order, the active units of a colour in parallel.
@@ -442,7 +442,7 @@ def sweep_coloured(x, u_ptr, u_nodes, node_unit, ue_ptr, ue_from, ue_to, us_ptr,
         c_dinv = np.zeros(nch, dtype=np.int64)
         for ch in prange(nch):
             mv, rel, di = _visit_units(x, todo, ch * n // nch, (ch + 1) * n // nch, 1, ms, me, u_ptr,
-                                       u_nodes, node_unit, ue_ptr, ue_from, ue_to, us_ptr, us_verts, us_loc, basis, ndof, ue_w, ue_l0, b,
+                                       u_nodes, node_unit, ue_ptr, ue_from, ue_to, us_ptr, us_verts, basis, ndof, ue_w, ue_l0, b,
                                        nxt, omega, beta, tol, check, guard, max_halvings, guard_halvings,
                                        fade, poor, probe, refused, retry, star_ok)
             c_moved[ch] = mv

@@ -129,11 +129,11 @@ def project(u, dx, basis, ndof):
 
 
 @njit(cache=True)
-def star_volumes(x, us_verts, u, us_ptr, us_loc, dx, out):
+def star_volumes(x, us_verts, u, us_ptr, dx, out):
     """Signed volumes of unit u's star cells with the unit moved by dx; returns #inverted."""
     inv = 0
     for k in range(us_ptr[u], us_ptr[u + 1]):
-        v = cell_volume(x, us_verts, k, us_loc[k], dx)
+        v = cell_volume(x, us_verts, k, 0, dx)
         out[k - us_ptr[u]] = v
         if v <= 0.0:
             inv += 1
@@ -141,17 +141,17 @@ def star_volumes(x, us_verts, u, us_ptr, us_loc, dx, out):
 
 
 @njit(cache=True)
-def star_min_quality(x, us_verts, u, us_ptr, us_loc, dx):
-    return star_quality(x, us_verts, u, us_ptr, us_loc, dx)[0]
+def star_min_quality(x, us_verts, u, us_ptr, dx):
+    return star_quality(x, us_verts, u, us_ptr, dx)[0]
 
 
 @njit(cache=True)
-def star_quality(x, us_verts, u, us_ptr, us_loc, dx):
+def star_quality(x, us_verts, u, us_ptr, dx):
     """(minimum, sum) of the mean-ratio quality over unit u's star with the unit moved by dx."""
     q = np.inf
     s = 0.0
     for k in range(us_ptr[u], us_ptr[u + 1]):
-        qc = cell_quality(x, us_verts, k, us_loc[k], dx)
+        qc = cell_quality(x, us_verts, k, 0, dx)
         s += qc
         if qc < q:
             q = qc
@@ -235,62 +235,47 @@ def qualities(x, cells):
 # vertices themselves, 0.24 s with this one, 0.19 s with the vertices read once into scalars.
 
 @njit(cache=True)
-def star_frame(x, us_verts, u, us_ptr, us_loc, vol0, grad, l2, esum):
+def star_frame(x, us_verts, u, us_ptr, vol0, grad, l2, esum):
     """Gather unit u's star into the frame: per cell its signed volume, the volume's gradient in the
     moved vertex, the sum of squared edge lengths and the sum of the edge vectors from the moved
-    vertex (|o_j - p - dx|^2 summed over j is then l2 - 2 esum.dx + d |dx|^2).  Returns #inverted."""
+    vertex (|o_j - p - dx|^2 summed over j is then l2 - 2 esum.dx + d |dx|^2).  Returns #inverted.
+
+    The moved vertex p is each star row's first (units.build_units), so every cell takes the same
+    branch-free path: with a, b, c the others relative to p, V = a . (b x c), dV/dp = (c - a) x
+    (b - a) (the face opposite p), e = a + b + c.  Looked up per cell, the moved vertex's place
+    (0-3 at random) cost a mispredicted branch a cell: the 1.2 M-tetrahedron duct's smoothing
+    0.35 -> 0.31 s, the same mesh."""
     d = x.shape[1]
     lo = us_ptr[u]
     inv = 0
     for t in range(us_ptr[u + 1] - lo):
         c = lo + t
-        loc = us_loc[c]
+        p = us_verts[c, 0]
         if d == 2:
-            v0, v1, v2 = us_verts[c, 0], us_verts[c, 1], us_verts[c, 2]
-            ox, oy = x[v0, 0], x[v0, 1]
-            ax, ay = x[v1, 0] - ox, x[v1, 1] - oy
-            bx, by = x[v2, 0] - ox, x[v2, 1] - oy
+            v1, v2 = us_verts[c, 1], us_verts[c, 2]
+            px, py = x[p, 0], x[p, 1]
+            ax, ay = x[v1, 0] - px, x[v1, 1] - py
+            bx, by = x[v2, 0] - px, x[v2, 1] - py
             vol = ax * by - ay * bx
+            grad[t, 0], grad[t, 1] = ay - by, bx - ax
+            esum[t, 0], esum[t, 1] = ax + bx, ay + by
             l2[t] = ax * ax + ay * ay + bx * bx + by * by + (bx - ax) * (bx - ax) + (by - ay) * (by - ay)
-            if loc == 1:
-                grad[t, 0], grad[t, 1] = by, -bx
-                esum[t, 0], esum[t, 1] = -2.0 * ax + bx, -2.0 * ay + by     # (0 - a) + (b - a)
-            elif loc == 2:
-                grad[t, 0], grad[t, 1] = -ay, ax
-                esum[t, 0], esum[t, 1] = -2.0 * bx + ax, -2.0 * by + ay
-            else:
-                grad[t, 0], grad[t, 1] = ay - by, bx - ax
-                esum[t, 0], esum[t, 1] = ax + bx, ay + by
         else:
-            v0, v1, v2, v3 = us_verts[c, 0], us_verts[c, 1], us_verts[c, 2], us_verts[c, 3]
-            ox, oy, oz = x[v0, 0], x[v0, 1], x[v0, 2]
-            ax, ay, az = x[v1, 0] - ox, x[v1, 1] - oy, x[v1, 2] - oz
-            bx, by, bz = x[v2, 0] - ox, x[v2, 1] - oy, x[v2, 2] - oz
-            cx, cy, cz = x[v3, 0] - ox, x[v3, 1] - oy, x[v3, 2] - oz
-            g1x, g1y, g1z = by * cz - bz * cy, bz * cx - bx * cz, bx * cy - by * cx      # b x c
-            vol = ax * g1x + ay * g1y + az * g1z
+            v1, v2, v3 = us_verts[c, 1], us_verts[c, 2], us_verts[c, 3]
+            px, py, pz = x[p, 0], x[p, 1], x[p, 2]
+            ax, ay, az = x[v1, 0] - px, x[v1, 1] - py, x[v1, 2] - pz
+            bx, by, bz = x[v2, 0] - px, x[v2, 1] - py, x[v2, 2] - pz
+            cx, cy, cz = x[v3, 0] - px, x[v3, 1] - py, x[v3, 2] - pz
+            vol = ax * (by * cz - bz * cy) + ay * (bz * cx - bx * cz) + az * (bx * cy - by * cx)
+            ex, ey, ez = bx - ax, by - ay, bz - az
+            fx, fy, fz = cx - ax, cy - ay, cz - az
+            gx, gy, gz = cx - bx, cy - by, cz - bz
+            grad[t, 0] = fy * ez - fz * ey
+            grad[t, 1] = fz * ex - fx * ez
+            grad[t, 2] = fx * ey - fy * ex
+            esum[t, 0], esum[t, 1], esum[t, 2] = ax + bx + cx, ay + by + cy, az + bz + cz
             l2[t] = (ax * ax + ay * ay + az * az + bx * bx + by * by + bz * bz + cx * cx + cy * cy + cz * cz
-                     + (bx - ax) * (bx - ax) + (by - ay) * (by - ay) + (bz - az) * (bz - az)
-                     + (cx - ax) * (cx - ax) + (cy - ay) * (cy - ay) + (cz - az) * (cz - az)
-                     + (cx - bx) * (cx - bx) + (cy - by) * (cy - by) + (cz - bz) * (cz - bz))
-            if loc == 1:
-                grad[t, 0], grad[t, 1], grad[t, 2] = g1x, g1y, g1z
-                esum[t, 0], esum[t, 1], esum[t, 2] = bx + cx - 3.0 * ax, by + cy - 3.0 * ay, bz + cz - 3.0 * az
-            else:
-                g2x, g2y, g2z = cy * az - cz * ay, cz * ax - cx * az, cx * ay - cy * ax  # c x a
-                if loc == 2:
-                    grad[t, 0], grad[t, 1], grad[t, 2] = g2x, g2y, g2z
-                    esum[t, 0], esum[t, 1], esum[t, 2] = ax + cx - 3.0 * bx, ay + cy - 3.0 * by, az + cz - 3.0 * bz
-                else:
-                    g3x, g3y, g3z = ay * bz - az * by, az * bx - ax * bz, ax * by - ay * bx  # a x b
-                    if loc == 3:
-                        grad[t, 0], grad[t, 1], grad[t, 2] = g3x, g3y, g3z
-                        esum[t, 0], esum[t, 1], esum[t, 2] = ax + bx - 3.0 * cx, ay + by - 3.0 * cy, az + bz - 3.0 * cz
-                    else:   # the volume is invariant under translation: the gradients sum to 0
-                        grad[t, 0] = -(g1x + g2x + g3x)
-                        grad[t, 1] = -(g1y + g2y + g3y)
-                        grad[t, 2] = -(g1z + g2z + g3z)
-                        esum[t, 0], esum[t, 1], esum[t, 2] = ax + bx + cx, ay + by + cy, az + bz + cz
+                     + ex * ex + ey * ey + ez * ez + fx * fx + fy * fy + fz * fz + gx * gx + gy * gy + gz * gz)
         vol0[t] = vol
         if vol <= 0.0:
             inv += 1

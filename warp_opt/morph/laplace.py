@@ -44,7 +44,7 @@ def anchor(x, ue_ptr, ue_from, ue_to):
 
 
 @njit(cache=True)
-def sweep(x, u_ptr, u_nodes, node_unit, ue_ptr, ue_from, ue_to, us_ptr, us_verts, us_loc,
+def sweep(x, u_ptr, u_nodes, node_unit, ue_ptr, ue_from, ue_to, us_ptr, us_verts,
           basis, ndof, b, act, nxt, omega, tol, stats):
     """One Gauss-Seidel sweep of eq. (2).  stats <- [visited, moved, max rel move, d_inverted]."""
     d = x.shape[1]
@@ -62,8 +62,8 @@ def sweep(x, u_ptr, u_nodes, node_unit, ue_ptr, ue_from, ue_to, us_ptr, us_verts
         for m in range(d):
             dx[m] = omega * rmean * (v[m] - b[u, m])        # eq. (2)
         project(u, dx, basis, ndof)
-        inv0 = star_volumes(x, us_verts, u, us_ptr, us_loc, zero, vol0)
-        inv1 = star_volumes(x, us_verts, u, us_ptr, us_loc, dx, vol0)
+        inv0 = star_volumes(x, us_verts, u, us_ptr, zero, vol0)
+        inv1 = star_volumes(x, us_verts, u, us_ptr, dx, vol0)
         apply_move(x, u, u_ptr, u_nodes, dx)
         dinv += inv1 - inv0
         rel, active = record_move(u, dx, rmean, tol, inv1, ue_ptr, ue_to, node_unit, nxt)

@@ -19,17 +19,17 @@ from .kernels import apply_move, cell_quality, edge_stats, frame_check, max_star
 
 
 @njit(cache=True)
-def _worst_cell(x, us_verts, u, us_ptr, us_loc, dx):
+def _worst_cell(x, us_verts, u, us_ptr, dx):
     best, k_best = np.inf, -1
     for k in range(us_ptr[u], us_ptr[u + 1]):
-        q = cell_quality(x, us_verts, k, us_loc[k], dx)
+        q = cell_quality(x, us_verts, k, 0, dx)
         if q < best:
             best, k_best = q, k
     return best, k_best
 
 
 @njit(cache=True)
-def repair_pass(x, u_ptr, u_nodes, node_unit, ue_ptr, ue_from, ue_to, us_ptr, us_verts, us_loc,
+def repair_pass(x, u_ptr, u_nodes, node_unit, ue_ptr, ue_from, ue_to, us_ptr, us_verts,
                 basis, ndof, targets, threshold):
     """One pass over the target units; returns how many moved."""
     d = x.shape[1]
@@ -44,7 +44,7 @@ def repair_pass(x, u_ptr, u_nodes, node_unit, ue_ptr, ue_from, ue_to, us_ptr, us
     moved = 0
     for t in range(targets.shape[0]):
         u = targets[t]
-        q0, k = _worst_cell(x, us_verts, u, us_ptr, us_loc, zero)
+        q0, k = _worst_cell(x, us_verts, u, us_ptr, zero)
         if q0 >= 2.0 * threshold or k < 0:
             continue
         rmin, rmean = edge_stats(x, u, ue_ptr, ue_from, ue_to)
@@ -52,15 +52,15 @@ def repair_pass(x, u_ptr, u_nodes, node_unit, ue_ptr, ue_from, ue_to, us_ptr, us
         for m in range(d):            # gradient of the worst cell's quality
             dx[:] = 0.0
             dx[m] = h
-            qp = cell_quality(x, us_verts, k, us_loc[k], dx)
+            qp = cell_quality(x, us_verts, k, 0, dx)
             dx[m] = -h
-            qm = cell_quality(x, us_verts, k, us_loc[k], dx)
+            qm = cell_quality(x, us_verts, k, 0, dx)
             g[m] = (qp - qm) / (2.0 * h)
         project(u, g, basis, ndof)
         norm = np.sqrt(np.sum(g * g))
         if norm == 0.0:
             continue
-        inv0 = star_frame(x, us_verts, u, us_ptr, us_loc, vol0, grad, l2f, esum)
+        inv0 = star_frame(x, us_verts, u, us_ptr, vol0, grad, l2f, esum)
         ns = us_ptr[u + 1] - us_ptr[u]
         step = 0.2 * rmean
         for n in range(12):
@@ -68,7 +68,7 @@ def repair_pass(x, u_ptr, u_nodes, node_unit, ue_ptr, ue_from, ue_to, us_ptr, us
                 dx[m] = step * g[m] / norm
             ok, inv1, _ = frame_check(ns, d, dx, vol0, grad, l2f, esum, inv0, -np.inf, -np.inf)
             if ok:
-                q1, _ = _worst_cell(x, us_verts, u, us_ptr, us_loc, dx)
+                q1, _ = _worst_cell(x, us_verts, u, us_ptr, dx)
                 if q1 > q0:
                     apply_move(x, u, u_ptr, u_nodes, dx)
                     moved += 1

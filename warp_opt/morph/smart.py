@@ -15,7 +15,7 @@ from .laplace import centroid_direction
 
 
 @njit(cache=True)
-def sweep(x, u_ptr, u_nodes, node_unit, ue_ptr, ue_from, ue_to, us_ptr, us_verts, us_loc,
+def sweep(x, u_ptr, u_nodes, node_unit, ue_ptr, ue_from, ue_to, us_ptr, us_verts,
           basis, ndof, b, act, nxt, omega, tol, stats):
     """One Gauss-Seidel sweep.  stats <- [visited, moved, max rel move, d_inverted]."""
     d = x.shape[1]
@@ -33,12 +33,12 @@ def sweep(x, u_ptr, u_nodes, node_unit, ue_ptr, ue_from, ue_to, us_ptr, us_verts
         for m in range(d):
             dx[m] = omega * rmean * (v[m] - b[u, m])
         project(u, dx, basis, ndof)
-        inv0 = star_volumes(x, us_verts, u, us_ptr, us_loc, zero, vol)
-        inv1 = star_volumes(x, us_verts, u, us_ptr, us_loc, dx, vol)
+        inv0 = star_volumes(x, us_verts, u, us_ptr, zero, vol)
+        inv1 = star_volumes(x, us_verts, u, us_ptr, dx, vol)
         if inv1 > inv0:
             continue
-        q0 = star_min_quality(x, us_verts, u, us_ptr, us_loc, zero)
-        q1 = star_min_quality(x, us_verts, u, us_ptr, us_loc, dx)
+        q0 = star_min_quality(x, us_verts, u, us_ptr, zero)
+        q1 = star_min_quality(x, us_verts, u, us_ptr, dx)
         if q1 < q0:
             if inv0 > 0:
                 flag_neighbours(u, ue_ptr, ue_to, node_unit, nxt)

@@ -25,8 +25,8 @@ class Units:
     u_ptr, u_nodes : (U+1,), (C,) copies of each unit; the first copy represents it
     node_unit : (N,) unit of each node, -1 for nodes that do not move
     ue_ptr, ue_from, ue_to : (U+1,), (E,), (E,) edges from each copy to its neighbours
-    us_ptr, us_verts, us_loc : (U+1,), (S, d+1), (S,) star cells (their vertices, a copy of the
-        cell rows) and the copy's local index in them
+    us_ptr, us_verts : (U+1,), (S, d+1) star cells: each a copy of the cell's row, its vertices
+        permuted evenly (the orientation kept) so that the unit's copy comes first
     basis : (U, d, d) orthonormal allowed directions (rows), ndof : (U,) how many
     """
 
@@ -38,7 +38,6 @@ class Units:
     ue_to: np.ndarray
     us_ptr: np.ndarray
     us_verts: np.ndarray
-    us_loc: np.ndarray
     basis: np.ndarray
     ndof: np.ndarray
 
@@ -52,7 +51,7 @@ class Units:
 
     def arrays(self) -> tuple:
         return (self.u_ptr, self.u_nodes, self.node_unit, self.ue_ptr, self.ue_from, self.ue_to,
-                self.us_ptr, self.us_verts, self.us_loc, self.basis, self.ndof)
+                self.us_ptr, self.us_verts, self.basis, self.ndof)
 
 
 @dataclass(frozen=True)
@@ -128,11 +127,18 @@ def _offsets(c_ptr, c_nodes, uorder, entry_ptr):
     return ptr
 
 
+#: even permutations of a cell's vertices putting vertex loc first (row loc): the orientation, the
+#: sign of the volume, is kept (cyclic shifts of a triangle; double transpositions of a tetrahedron)
+EVEN = {2: np.array([[0, 1, 2], [1, 2, 0], [2, 0, 1]], dtype=np.int64),
+        3: np.array([[0, 1, 2, 3], [1, 0, 3, 2], [2, 3, 0, 1], [3, 2, 1, 0]], dtype=np.int64)}
+
+
 @njit(cache=True, parallel=True)
 def _fill(c_ptr, c_nodes, urank, rank, node_ptr, node_adj, cell_ptr, cell_idx, cell_loc, cells,
-          u_ptr, ue_ptr, us_ptr):
+          u_ptr, ue_ptr, us_ptr, even):
     """The unit arrays with unit u at place urank[u] and the nodes relabelled by rank: each unit's
-    copies, edges (from each copy, in its adjacency order) and star cells (in its incidence order).
+    copies, edges (from each copy, in its adjacency order) and star cells (in its incidence order,
+    each row evenly permuted to put the copy first: EVEN[d][loc]).
     Units in parallel, in the mesh's order: the node graph is read in order and each unit's
     blocks written where they go (iterated in the new order, the reads jumped: the 1.2 M-tetrahedron
     duct's sweep layout took 0.15 s that way, 0.12 s this way, its units as numbered 0.09 s)."""
@@ -141,7 +147,6 @@ def _fill(c_ptr, c_nodes, urank, rank, node_ptr, node_adj, cell_ptr, cell_idx, c
     ue_from = np.empty(ue_ptr[-1], dtype=np.int64)
     ue_to = np.empty(ue_ptr[-1], dtype=np.int64)
     us_verts = np.empty((us_ptr[-1], k), dtype=np.int32)
-    us_loc = np.empty(us_ptr[-1], dtype=np.int64)
     for u in prange(urank.shape[0]):
         i = urank[u]
         pu, pe, ps = u_ptr[i], ue_ptr[i], us_ptr[i]
@@ -156,10 +161,9 @@ def _fill(c_ptr, c_nodes, urank, rank, node_ptr, node_adj, cell_ptr, cell_idx, c
             for t in range(cell_ptr[node], cell_ptr[node + 1]):
                 cell = cell_idx[t]
                 for a in range(k):
-                    us_verts[ps, a] = rank[cells[cell, a]]
-                us_loc[ps] = cell_loc[t]
+                    us_verts[ps, a] = rank[cells[cell, even[cell_loc[t], a]]]
                 ps += 1
-    return u_nodes, ue_from, ue_to, us_verts, us_loc
+    return u_nodes, ue_from, ue_to, us_verts
 
 
 def build_units(topology: Topology, node_unit: np.ndarray, basis: np.ndarray,
@@ -196,10 +200,10 @@ def build_units(topology: Topology, node_unit: np.ndarray, basis: np.ndarray,
     u_ptr = _offsets(c_ptr, c_nodes, uorder, np.arange(n + 1, dtype=np.int64))
     ue_ptr = _offsets(c_ptr, c_nodes, uorder, topology.node_ptr)
     us_ptr = _offsets(c_ptr, c_nodes, uorder, topology.cell_ptr)
-    u_nodes, ue_from, ue_to, us_verts, us_loc = _fill(
+    u_nodes, ue_from, ue_to, us_verts = _fill(
         c_ptr, c_nodes, urank, rank, topology.node_ptr, topology.node_adj, topology.cell_ptr,
-        topology.cell_idx, topology.cell_loc, topology.cells, u_ptr, ue_ptr, us_ptr)
-    return Units(u_ptr, u_nodes, node_unit, ue_ptr, ue_from, ue_to, us_ptr, us_verts, us_loc, basis, ndof)
+        topology.cell_idx, topology.cell_loc, topology.cells, u_ptr, ue_ptr, us_ptr, EVEN[topology.dim])
+    return Units(u_ptr, u_nodes, node_unit, ue_ptr, ue_from, ue_to, us_ptr, us_verts, basis, ndof)
 
 
 # -- the parallel sweep's layout --------------------------------------------------------------
