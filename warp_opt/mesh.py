@@ -147,6 +147,21 @@ class Topology:
     def n_cells(self) -> int:
         return len(self.cells)
 
+    @cached_property
+    def node_order(self) -> np.ndarray:
+        """The nodes in reverse Cuthill-McKee order of the node graph: neighbours close together.
+        Kernels that run over the nodes in this order read nearby points and cells one after the
+        other; gmsh numbers a tetrahedral duct's nodes so that an edge joins nodes a median of
+        25 000 apart (morph/units.sweep_order, fem.assemble_laplace)."""
+        import scipy.sparse as sp
+        from scipy.sparse.csgraph import reverse_cuthill_mckee
+        n = self.n_nodes
+        graph = sp.csr_matrix((np.ones(len(self.node_adj), dtype=np.int8), self.node_adj, self.node_ptr),
+                              shape=(n, n))
+        order = reverse_cuthill_mckee(graph, symmetric_mode=True).astype(np.int64)
+        order.setflags(write=False)
+        return order
+
     def neighbours(self, i: int) -> np.ndarray:
         return self.node_adj[self.node_ptr[i]:self.node_ptr[i + 1]]
 

@@ -130,11 +130,10 @@ def _unit_edges(x, u, ue_ptr, ue_from, ue_to, ue_w, ue_l0, fade, v, vec, length)
 
 
 @njit(cache=True)
-def _solve_spd(g, r):
-    """g^-1 r for a small symmetric positive definite g (Cholesky, in place of a LAPACK call
-    per unit: the per-call overhead dominated the calibration)."""
-    n = g.shape[0]
-    low = np.zeros((n, n))
+def _solve_spd(g, r, n, low, y):
+    """y <- g^-1 r for the leading n x n block of a small symmetric positive definite g (Cholesky
+    into the scratch low, in place of a LAPACK call per unit: the per-call overhead dominated the
+    calibration)."""
     for i in range(n):
         for j in range(i + 1):
             s = g[i, j]
@@ -144,7 +143,6 @@ def _solve_spd(g, r):
                 low[i, i] = np.sqrt(s) if s > 0.0 else np.nan
             else:
                 low[i, j] = s / low[j, j]
-    y = np.empty(n)
     for i in range(n):
         s = r[i]
         for k in range(i):
@@ -155,7 +153,6 @@ def _solve_spd(g, r):
         for k in range(i + 1, n):
             s -= low[k, i] * y[k]
         y[i] = s / low[i, i]
-    return y
 
 
 @njit(cache=True, parallel=True)
@@ -165,73 +162,80 @@ def calibrate(x, ue_ptr, ue_from, ue_to, basis, ndof, floor):
     For each unit: min ||w - 1/n||^2 s.t. sum_j w_j T e_j = 0 and sum_j w_j = 1,
     T the unit's allowed directions (closed form through a (k+1)x(k+1) system),
     then w clipped to >= floor/n and renormalised.  b = sum_j w_j e_j at x.
-    Units are independent: in parallel, the same result for any thread count.
+    Units are independent: in parallel, the same result for any thread count.  Each of a fixed
+    number of chunks has its own scratch (allocated per unit, seven small arrays a unit took
+    half of the 1.2 M-tetrahedron duct's 0.065 s).
     """
     n_units = ue_ptr.shape[0] - 1
     d = x.shape[1]
     w = np.empty(ue_to.shape[0])
     b = np.zeros((n_units, d))
-    for u in prange(n_units):
-        lo, hi = ue_ptr[u], ue_ptr[u + 1]
-        n = hi - lo
-        e = np.empty((max(n, 1), 3))
-        for k in range(n):
-            l2 = 0.0
-            for m in range(d):
-                t = x[ue_to[lo + k], m] - x[ue_from[lo + k], m]
-                l2 += t * t
-            ll = np.sqrt(l2) if l2 > 0.0 else 1.0
-            for m in range(d):
-                e[k, m] = (x[ue_to[lo + k], m] - x[ue_from[lo + k], m]) / ll
-        # C = [T E; 1^T] (kd+1 x n), rhs r = c - C u with c = [0; 1], u = 1/n
-        kd = ndof[u]
-        c = np.zeros((kd + 1, n))
-        for a in range(kd):
+    me = max(max_star_size(ue_ptr), 1)
+    chunks = 16
+    for ch in prange(chunks):
+        e = np.empty((me, 3))
+        c = np.empty((d + 1, me))
+        r = np.empty(d + 1)
+        g = np.empty((d + 1, d + 1))
+        low = np.zeros((d + 1, d + 1))
+        lam = np.empty(d + 1)
+        out = np.empty(d)
+        for u in range(ch * n_units // chunks, (ch + 1) * n_units // chunks):
+            lo, hi = ue_ptr[u], ue_ptr[u + 1]
+            n = hi - lo
             for k in range(n):
-                s = 0.0
+                l2 = 0.0
                 for m in range(d):
-                    s += basis[u, a, m] * e[k, m]
-                c[a, k] = s
-        for k in range(n):
-            c[kd, k] = 1.0
-        r = np.zeros(kd + 1)
-        for a in range(kd + 1):
-            s = 0.0
+                    t = x[ue_to[lo + k], m] - x[ue_from[lo + k], m]
+                    l2 += t * t
+                ll = np.sqrt(l2) if l2 > 0.0 else 1.0
+                for m in range(d):
+                    e[k, m] = (x[ue_to[lo + k], m] - x[ue_from[lo + k], m]) / ll
+            # C = [T E; 1^T] (kd+1 x n), rhs r = c - C u with c = [0; 1], u = 1/n
+            kd = ndof[u]
+            for a in range(kd):
+                for k in range(n):
+                    s = 0.0
+                    for m in range(d):
+                        s += basis[u, a, m] * e[k, m]
+                    c[a, k] = s
             for k in range(n):
-                s += c[a, k] / n
-            r[a] = (1.0 if a == kd else 0.0) - s
-        g = np.zeros((kd + 1, kd + 1))
-        for a in range(kd + 1):
-            for a2 in range(kd + 1):
+                c[kd, k] = 1.0
+            for a in range(kd + 1):
                 s = 0.0
                 for k in range(n):
-                    s += c[a, k] * c[a2, k]
-                g[a, a2] = s
-            # a tiny ridge keeps degenerate stars (collinear edges) solvable
-            g[a, a] += 1e-12
-        lam = _solve_spd(g, r)
-        ok = True
-        for k in range(n):
-            s = 1.0 / n
+                    s += c[a, k] / n
+                r[a] = (1.0 if a == kd else 0.0) - s
             for a in range(kd + 1):
-                s += c[a, k] * lam[a]
-            if not np.isfinite(s):
-                ok = False
-            w[lo + k] = s
-        if not ok:
+                for a2 in range(kd + 1):
+                    s = 0.0
+                    for k in range(n):
+                        s += c[a, k] * c[a2, k]
+                    g[a, a2] = s
+                # a tiny ridge keeps degenerate stars (collinear edges) solvable
+                g[a, a] += 1e-12
+            _solve_spd(g, r, kd + 1, low, lam)
+            ok = True
             for k in range(n):
-                w[lo + k] = 1.0 / n
-        tot = 0.0
-        for k in range(n):
-            if w[lo + k] < floor / n:
-                w[lo + k] = floor / n
-            tot += w[lo + k]
-        for k in range(n):
-            w[lo + k] /= tot
-        out = np.zeros(d)
-        _direction(x, u, ue_ptr, ue_from, ue_to, w, out)
-        for m in range(d):
-            b[u, m] = out[m]
+                s = 1.0 / n
+                for a in range(kd + 1):
+                    s += c[a, k] * lam[a]
+                if not np.isfinite(s):
+                    ok = False
+                w[lo + k] = s
+            if not ok:
+                for k in range(n):
+                    w[lo + k] = 1.0 / n
+            tot = 0.0
+            for k in range(n):
+                if w[lo + k] < floor / n:
+                    w[lo + k] = floor / n
+                tot += w[lo + k]
+            for k in range(n):
+                w[lo + k] /= tot
+            _direction(x, u, ue_ptr, ue_from, ue_to, w, out)
+            for m in range(d):
+                b[u, m] = out[m]
     return w, b
 
 

@@ -94,7 +94,7 @@ def _normals(points, cells, c, nrm):
 
 
 @njit(cache=True, parallel=True)
-def assemble_laplace(points, cells, kcell, cell_ptr, cell_idx, cell_loc, indptr, indices):
+def assemble_laplace(points, cells, kcell, cell_ptr, cell_idx, cell_loc, indptr, indices, rows):
     """The data of the P1 matrix sum_e k_e V_e grad(N_a) . grad(N_b) on the CSR pattern (indptr,
     indices), row by row through the node -> cell incidence, in parallel.
 
@@ -104,7 +104,9 @@ def assemble_laplace(points, cells, kcell, cell_ptr, cell_idx, cell_loc, indptr,
     150 MB read in random order.  A column's place in the row is looked up in a map filled per
     row, not searched for.  Set-up there: 0.29 s for the assembly plus 0.20 s for the gradients
     and element matrices before, 0.16 s now.  Every row sums in incidence order: the result does
-    not depend on the threads."""
+    not depend on the threads, nor on the order rows (a permutation of the rows) takes them in; in
+    the topology's locality order (Topology.node_order) consecutive rows share cells and points:
+    0.16 -> 0.13 s."""
     n = indptr.shape[0] - 1
     k = cells.shape[1]
     d = k - 1
@@ -116,7 +118,8 @@ def assemble_laplace(points, cells, kcell, cell_ptr, cell_idx, cell_loc, indptr,
         # where each column of the current row sits in it: every vertex of a cell at node i is a
         # column of row i, so stale entries of earlier rows are never read
         place = np.empty(points.shape[0], dtype=np.int64)
-        for i in range(ch * n // chunks, (ch + 1) * n // chunks):
+        for r in range(ch * n // chunks, (ch + 1) * n // chunks):
+            i = rows[r]
             for p in range(indptr[i], indptr[i + 1]):
                 place[indices[p]] = p
             for t in range(cell_ptr[i], cell_ptr[i + 1]):

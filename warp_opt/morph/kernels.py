@@ -203,14 +203,21 @@ def max_star_size(us_ptr):
     return m
 
 
-@njit(cache=True)
+@njit(cache=True, parallel=True)
 def count_inverted(x, cells):
-    zero = np.zeros(x.shape[1])
-    n = 0
-    for c in range(cells.shape[0]):
-        if cell_volume(x, cells, c, -1, zero) <= 0.0:
-            n += 1
-    return n
+    """Cells of non-positive volume, in parallel (a morph counts them three times: 0.027 s of the
+    1.2 M-tetrahedron duct's design on one thread)."""
+    chunks = 16
+    counts = np.zeros(chunks, dtype=np.int64)
+    m = cells.shape[0]
+    for ch in prange(chunks):
+        zero = np.zeros(x.shape[1])
+        n = 0
+        for c in range(ch * m // chunks, (ch + 1) * m // chunks):
+            if cell_volume(x, cells, c, -1, zero) <= 0.0:
+                n += 1
+        counts[ch] = n
+    return counts.sum()
 
 
 @njit(cache=True, parallel=True)

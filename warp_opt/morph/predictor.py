@@ -422,7 +422,7 @@ class Predictor:
         top = self.mesh.topology
         indptr, indices = fem.laplace_pattern(top.node_ptr, top.node_adj)
         data = fem.assemble_laplace(self.mesh.points, self.mesh.cells, np.ascontiguousarray(kcell, dtype=float),
-                                    top.cell_ptr, top.cell_idx, top.cell_loc, indptr, indices)
+                                    top.cell_ptr, top.cell_idx, top.cell_loc, indptr, indices, top.node_order)
         n = self.mesh.n_nodes
         return sp.csr_matrix((data, indices, indptr), shape=(n, n))
 

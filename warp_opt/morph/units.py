@@ -11,9 +11,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.sparse as sp
 from numba import njit, prange
-from scipy.sparse.csgraph import reverse_cuthill_mckee
 
 from ..mesh import Topology
 
@@ -219,9 +217,7 @@ def sweep_order(topology: Topology, umap: UnitMap, col_ptr: np.ndarray,
     smoothing took 0.57 s in the mesh's numbering, 0.39 s with the colours contiguous and 0.34 s
     with the nodes renumbered too."""
     n = len(topology.node_ptr) - 1
-    graph = sp.csr_matrix((np.ones(len(topology.node_adj), dtype=np.int8), topology.node_adj, topology.node_ptr),
-                          shape=(n, n))
-    node_order = reverse_cuthill_mckee(graph, symmetric_mode=True).astype(np.int64)
+    node_order = topology.node_order
     rank = np.empty(n, dtype=np.int64)
     rank[node_order] = np.arange(n)
     n_units = len(col_units)
