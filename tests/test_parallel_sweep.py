@@ -8,7 +8,7 @@ from warp_opt import BoundaryMotion, Morpher, Rotate
 from warp_opt.morph import constrained
 from warp_opt.morph.kernels import count_inverted
 from warp_opt.morph.colour import colour_units
-from warp_opt.morph.units import build_units
+from warp_opt.morph.units import build_units, unit_map
 
 
 def assert_proper(units, col_ptr, col_units):
@@ -28,7 +28,8 @@ def assert_proper(units, col_ptr, col_units):
 @pytest.mark.parametrize("largest_first", [False, True])
 def test_colouring_is_proper_on_a_real_mesh(naca_mesh, largest_first):
     units = Morpher(naca_mesh)._setup(np.zeros(0, dtype=np.int64))["units"]
-    col_ptr, col_units = colour_units(units.ue_ptr, units.ue_to, units.node_unit, largest_first)
+    umap = Morpher(naca_mesh)._setup(np.zeros(0, dtype=np.int64))["umap"]
+    col_ptr, col_units = colour_units(naca_mesh.topology, umap.node_unit, *umap.copies, largest_first=largest_first)
     assert_proper(units, col_ptr, col_units)
     assert len(col_ptr) - 1 <= 8
 
@@ -45,18 +46,26 @@ def test_colouring_sees_every_copy_of_a_periodic_unit():
     node_unit[idx[0, 1:n]] = node_unit[idx[n, 1:n]] = len(inner) + np.arange(n - 1)
     n_units = len(inner) + n - 1
     units = build_units(mesh.topology, node_unit, np.tile(np.eye(2), (n_units, 1, 1)))
-    assert_proper(units, *colour_units(units.ue_ptr, units.ue_to, units.node_unit))
+    assert_proper(units, *colour_units(mesh.topology, node_unit, *unit_map(node_unit, units.basis, 2).copies))
+
+
+def _jittered(m, seed, h):
+    """The morpher's set-up and its base points with every unit moved at random by up to h (a
+    unit's copies together)."""
+    s = m._setup(np.zeros(0, dtype=np.int64))
+    units, base = s["units"], m.mesh.points
+    x = base.copy()
+    x[units.u_nodes] += np.random.default_rng(seed).uniform(-h, h, (len(units.u_nodes), 2))
+    for u in range(units.n_units):
+        nodes = units.u_nodes[units.u_ptr[u]:units.u_ptr[u + 1]]
+        x[nodes] = base[nodes] + (x[nodes[0]] - base[nodes[0]])
+    return s, x
 
 
 def _sweep_args(mesh):
     m = Morpher(mesh, predictor=False)
-    s = m._setup(np.zeros(0, dtype=np.int64))
+    s, x = _jittered(m, 1, 2e-3)
     o = m.options
-    rng = np.random.default_rng(1)
-    x = mesh.points.copy()
-    free = s["units"].u_nodes
-    h = 2e-3
-    x[free] += rng.uniform(-h, h, (len(free), 2))
     head = (*s["arrays"], s["w"], s["l0"], s["b"])
     n = s["units"].n_units
 
@@ -143,8 +152,7 @@ def test_units_built_in_the_sweep_order_are_the_same_units_relabelled(kind, naca
     """build_units with an order: unit i is unit uorder[i], node j is node order[j], and every
     copy, edge and star cell is the original's relabelled, in the same order."""
     from conftest import structured_cube
-    from warp_opt.morph.colour import colour_mesh_units
-    from warp_opt.morph.units import sweep_order, unit_map
+    from warp_opt.morph.units import sweep_order
     if kind == "periodic":
         mesh, node_unit, basis = _periodic_square()
     else:
@@ -154,9 +162,8 @@ def test_units_built_in_the_sweep_order_are_the_same_units_relabelled(kind, naca
     top = mesh.topology
     units = build_units(top, node_unit, basis)
     umap = unit_map(node_unit, basis, mesh.dim)
-    colours = colour_mesh_units(top, umap.node_unit, *umap.copies)
-    # colouring from the node graph: the colours of the built units' graph
-    assert all(np.array_equal(a, b) for a, b in zip(colours, colour_units(units.ue_ptr, units.ue_to, units.node_unit)))
+    colours = colour_units(top, umap.node_unit, *umap.copies)
+    assert_proper(units, *colours)
     uorder, order = sweep_order(top, umap, *colours)
     assert np.array_equal(np.sort(uorder), np.arange(units.n_units))
     assert np.array_equal(np.sort(order), np.arange(mesh.n_nodes))
@@ -202,16 +209,8 @@ def test_the_sweep_layout_changes_no_bit(periodic, naca_mesh):
     else:
         mesh = naca_mesh
         m = Morpher(mesh, predictor=False)
-    s = m._setup(np.zeros(0, dtype=np.int64))
+    s, x = _jittered(m, 4, 0.05 * np.median(mesh.edge_lengths) if periodic else 2e-3)
     o = m.options
-    rng = np.random.default_rng(4)
-    x = mesh.points.copy()
-    free = s["units"].u_nodes
-    h = 0.05 * np.median(mesh.edge_lengths) if periodic else 2e-3
-    x[free] += rng.uniform(-h, h, (len(free), 2))
-    for u in range(s["units"].n_units):          # the copies of a unit move together
-        nodes = s["units"].u_nodes[s["units"].u_ptr[u]:s["units"].u_ptr[u + 1]]
-        x[nodes] = mesh.points[nodes] + (x[nodes[0]] - mesh.points[nodes[0]])
     smoothed, history = m.smooth(x, sweeps=6)
     n = s["units"].n_units
     xr, act = x.copy(), np.ones(n, np.uint8)

@@ -297,7 +297,8 @@ def _colour_order(a: sp.csr_matrix) -> tuple[np.ndarray, np.ndarray]:
     V-cycle 17.8 -> 10.0 ms, for 0.02 s of ordering."""
     n = a.shape[0]
     rcm = reverse_cuthill_mckee(a, symmetric_mode=True).astype(np.int64)
-    colour = greedy_colours(a.indptr, a.indices, np.arange(n, dtype=np.int64), rcm)
+    rows = np.arange(n, dtype=np.int64)
+    colour = greedy_colours(a.indptr, a.indices, rows, rcm, np.arange(n + 1, dtype=np.int64), rows)
     # rows by colour, RCM order kept inside one (a stable radix sort of small integers)
     order = rcm[np.argsort(colour[rcm].astype(np.int16), kind="stable")]
     col_ptr = np.concatenate([[0], np.cumsum(np.bincount(colour))]).astype(np.int64)

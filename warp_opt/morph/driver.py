@@ -22,7 +22,7 @@ from ..errors import InputError
 from ..mesh import Mesh
 from ..quality import QualityStats, quality_stats
 from . import amg, cholesky, constrained, laplace, smart
-from .colour import colour_mesh_units
+from .colour import colour_units
 from .kernels import count_inverted, qualities
 from .predictor import Predictor, _Factor
 from .repair import repair
@@ -240,7 +240,7 @@ class Morpher:
         setup.update({"umap": umap, "planes": planes, "node_unit": node_unit,
                       "anchor": None, "use_anchor": self.options.anchor,    # the Laplacians' only: see _anchor
                       "predictor": None,
-                      "colours": colour_mesh_units(self.mesh.topology, umap.node_unit, *umap.copies)})
+                      "colours": colour_units(self.mesh.topology, umap.node_unit, *umap.copies)})
         if self.options.predictor:
             o = self.options
             setup["predictor"] = Predictor(self.mesh, umap, o.chi, o.gamma, cg_maxiter=o.cg_iterations,
