@@ -189,7 +189,8 @@ def warm_up(dim: int, large: bool = False) -> float:
 
 
 class _SetUp(dict):
-    """A set-up's entries (Morpher._setup); the missing ones are built when first asked for."""
+    """A set-up's entries (Morpher._setup); the missing ones are built when first asked for,
+    by build(set-up, key)."""
 
     def __init__(self, build):
         super().__init__()
@@ -198,7 +199,7 @@ class _SetUp(dict):
     def __missing__(self, key):
         if key not in ("layout", "units", "arrays", "w", "b", "l0"):
             raise KeyError(key)
-        self._build(key)
+        self._build(self, key)
         return self[key]
 
 
@@ -236,8 +237,8 @@ class Morpher:
             return self._setups[key]
         node_unit, basis, planes = self.treatment.build(self.mesh, driven)
         umap = unit_map(node_unit, basis, self.mesh.dim)
-        setup = _SetUp(lambda name: self._build(setup, name))
-        setup.update({"umap": umap, "planes": planes, "node_unit": node_unit,
+        setup = _SetUp(self._build)
+        setup.update({"umap": umap, "planes": planes, "node_unit": umap.node_unit,
                       "anchor": None, "use_anchor": self.options.anchor,    # the Laplacians' only: see _anchor
                       "predictor": None,
                       "colours": colour_units(self.mesh.topology, umap.node_unit, *umap.copies)})

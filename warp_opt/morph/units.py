@@ -176,8 +176,9 @@ def build_units(topology: Topology, node_unit: np.ndarray, basis: np.ndarray,
 
     Each star's cells are copied out in visiting order: a sweep reads a unit's star as one
     contiguous block instead of one random row of the cell array per cell (3D, 1.2 M
-    tetrahedra, in the sweep's colour order: 1.9 -> 0.5 us per star gathered; 48 bytes per
-    tetrahedron).  One compiled pass, units in parallel (numpy's grouping by unit: 0.11 s).
+    tetrahedra, in the sweep's colour order: 1.9 -> 0.5 us per star gathered; 64 bytes per
+    tetrahedron).  One compiled pass, units in parallel: 0.09 s for the 1.2 M-tetrahedron duct
+    as numbered, 0.12 s in the sweep's order (numpy's grouping by unit took 0.11 s).
     """
     umap = unit_map(node_unit, basis, topology.dim)
     node_unit, basis, ndof, (c_ptr, c_nodes) = umap.node_unit, umap.basis, umap.ndof, umap.copies
@@ -223,12 +224,15 @@ def sweep_order(topology: Topology, umap: UnitMap, col_ptr: np.ndarray,
     n_units = len(col_units)
     colour = np.empty(n_units, dtype=np.int64)
     colour[col_units] = np.repeat(np.arange(len(col_ptr) - 1), np.diff(col_ptr))
-    # a unit's place: its first node's in the new numbering
+    # a unit's place: its first node's in the new numbering (a unit without nodes, if any, after all)
     c_ptr, c_nodes = umap.copies
-    first = np.minimum.reduceat(rank[c_nodes], c_ptr[:-1]) if n_units else np.zeros(0, dtype=np.int64)
+    first = n + np.arange(n_units, dtype=np.int64)
+    has = np.diff(c_ptr) > 0
+    if has.any():
+        first[has] = np.minimum.reduceat(rank[c_nodes], c_ptr[:-1][has])
     # units by that place (the places are distinct), then stably by colour (a radix sort of small
     # integers; np.lexsort took 12 ms of the 160 000-node cascade's set-up)
-    by_first = np.full(n, -1, dtype=np.int64)
+    by_first = np.full(n + n_units, -1, dtype=np.int64)
     by_first[first] = np.arange(n_units)
     seq = by_first[by_first >= 0]
     return seq[np.argsort(colour[seq].astype(np.int16), kind="stable")].astype(np.int64), node_order
