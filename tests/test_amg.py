@@ -121,3 +121,66 @@ def test_dot_equals_numpy_and_does_not_depend_on_the_thread_count():
         finally:
             numba.set_num_threads(keep)
         assert one == many
+
+
+def test_aggregation_is_pyamgs_standard_aggregation_in_any_visiting_order():
+    """Our aggregation of the rows in their own order is pyamg's; of a relabelled matrix, with the
+    rows met in the original order, it is the same partition relabelled."""
+    import pyamg
+    from pyamg.aggregation.aggregate import standard_aggregation
+    from pyamg.strength import symmetric_strength_of_connection
+    agg_ref, _ = standard_aggregation(symmetric_strength_of_connection(A, 0.0))
+    agg_ref = agg_ref.tocsr()
+    ref = np.full(A.shape[0], -1)
+    rows, cols = agg_ref.nonzero()
+    ref[rows] = cols
+    A.sort_indices()
+    own, n = amg._aggregate(A.indptr, A.indices, np.arange(A.shape[0]))
+    assert n == agg_ref.shape[1] and np.array_equal(own, ref)
+    perm = np.random.default_rng(6).permutation(A.shape[0])      # new row k is old row perm[k]
+    rank = np.argsort(perm)
+    B = A[perm][:, perm].tocsr()
+    B.sort_indices()
+    relabelled, n2 = amg._aggregate(B.indptr, B.indices, rank)
+    assert n2 == n and np.array_equal(relabelled, own[perm])
+    assert pyamg is not None
+
+
+def test_a_fine_level_given_in_colour_order_is_used_as_it_is():
+    """hierarchy(a, colours, visit) on the rows numbered colour by colour: the fine level keeps
+    that numbering (no copy of the vector), the cycle is symmetric, and conjugate gradients
+    converge as fast as with the hierarchy's own ordering."""
+    vc0 = amg.hierarchy(A)
+    col_ptr, order = vc0.levels[0]["col_ptr"], vc0.order     # a colour order of A's rows
+    colours = np.repeat(np.arange(len(col_ptr) - 1), np.diff(col_ptr))
+    B = A[order][:, order].tocsr()
+    vc = amg.hierarchy(B, colours, np.argsort(order))
+    assert vc.order is None and len(vc.levels) == len(vc0.levels)
+    assert np.array_equal(vc.levels[0]["col_ptr"], col_ptr)
+    rng = np.random.default_rng(7)
+    u, v = rng.standard_normal((2, B.shape[0], 1))
+    uv, vu = float(np.vdot(u, vc.apply(v))), float(np.vdot(v, vc.apply(u)))
+    assert abs(uv - vu) <= 1e-10 * max(abs(uv), 1.0)
+    b = rng.standard_normal((B.shape[0], 2))
+
+    def iterations(vcycle, m, rhs):
+        x = vcycle.apply(rhs)
+        r = rhs - m @ x
+        z = vcycle.apply(r)
+        p, rz = z.copy(), float(np.vdot(r, z))
+        for it in range(1, 60):
+            q = m @ p
+            alpha = rz / float(np.vdot(p, q))
+            x += alpha * p
+            r -= alpha * q
+            if np.linalg.norm(r) <= 1e-8 * np.linalg.norm(rhs):
+                return it
+            z = vcycle.apply(r)
+            rz, rz_old = float(np.vdot(r, z)), rz
+            p = z + (rz / rz_old) * p
+        return 60
+    assert iterations(vc, B, b) <= iterations(vc0, A, b[np.argsort(order)]) + 1
+    # colours that are not non-decreasing are refused
+    import pytest
+    with pytest.raises(ValueError):
+        amg.hierarchy(B, colours[::-1].copy(), np.argsort(order))

@@ -314,22 +314,40 @@ class VCycle:
     through it, and took twice as long as a sweep in natural order).  The coarsest level is
     solved exactly (dense Cholesky)."""
 
-    def __init__(self, ml):
+    def __init__(self, ml, colours=None):
+        """colours: each fine row's colour when the fine level is numbered colour by colour
+        already (non-decreasing): it is then used as it is, neither coloured nor renumbered.
+        The predictor numbers the 3D unknowns in the smoother's colour order (units.sweep_order),
+        which is such an order: the 1.2 M-tetrahedron duct's fine level took 0.055 s to colour and
+        order and 0.05 s to renumber."""
         levels = ml.levels
         perms = []
-        for lv in levels[:-1]:
-            perms.append(_colour_order(lv.A.tocsr()))
+        for i, lv in enumerate(levels[:-1]):
+            if i == 0 and colours is not None:
+                colours = np.asarray(colours, dtype=np.int64)
+                if np.any(np.diff(colours) < 0):
+                    raise ValueError("the fine level's colours must be non-decreasing")
+                counts = np.bincount(colours) if len(colours) else np.zeros(0, dtype=np.int64)
+                perms.append((np.concatenate([[0], np.cumsum(counts)]).astype(np.int64), None))
+            else:
+                perms.append(_colour_order(lv.A.tocsr()))
         perms.append((None, None))
         self.levels = []
         for i, lv in enumerate(levels[:-1]):
             col_ptr, order = perms[i]
             nxt = perms[i + 1][1]
-            a = _permuted(lv.A, order, order)
+            if order is None:
+                a = lv.A.tocsr()
+                a.sort_indices()
+            else:
+                a = _permuted(lv.A, order, order)
             self.levels.append({
                 "csr": (a.indptr, a.indices, a.data), "dinv": 1.0 / a.diagonal(), "col_ptr": col_ptr,
                 "p": _permuted(lv.P, order, nxt), "r": _permuted(lv.R, nxt, order),
                 "parallel": a.shape[0] >= _PARALLEL_FROM})
-        self.order = perms[0][1]          # the fine level's colour numbering (None: one level)
+        # the fine level's colour numbering; None: the matrix's own (fine rows already in colour
+        # order), or a single level
+        self.order = perms[0][1]
         self.n = levels[0].A.shape[0]
         self._coarse = _cholesky(np.ascontiguousarray(levels[-1].A.toarray(), dtype=float))
         if self.order is not None:
@@ -338,16 +356,20 @@ class VCycle:
 
     def to_cycle(self, v: np.ndarray) -> np.ndarray:
         """v (original numbering) in the fine level's colour numbering."""
+        if self.order is None:
+            return np.ascontiguousarray(v, dtype=float)
         return np.ascontiguousarray(np.asarray(v, dtype=float)[self.order])
 
     def from_cycle(self, v: np.ndarray) -> np.ndarray:
+        if self.order is None:
+            return v
         out = np.empty_like(v)
         out[self.order] = v
         return out
 
     def apply(self, b: np.ndarray) -> np.ndarray:
         """M^-1 b for an (n, k) block (a new array)."""
-        if self.order is None:
+        if not self.levels:
             return _cho_solve(self._coarse, np.ascontiguousarray(b, dtype=float))
         return self.from_cycle(self._cycle(0, self.to_cycle(b)))
 
@@ -369,12 +391,87 @@ class VCycle:
         return x
 
 
-def hierarchy(a: sp.csr_matrix) -> VCycle:
-    """The plain-aggregation hierarchy of a symmetric positive definite matrix, as a VCycle."""
+@njit(cache=True)
+def _aggregate(indptr, indices, visit):
+    """pyamg's standard aggregation (``standard_aggregation`` on the matrix's graph: what its
+    symmetric strength with theta 0 keeps, explicit zeros included), the rows taken in the order
+    visit instead of 0..n-1.  Returns (aggregate of each row, -1 for an isolated one; count).
+
+    The greedy passes make the aggregates depend on the order the rows are met in: numbered
+    colour by colour (the predictor's 3D unknowns), they took the duct's conjugate gradients 17
+    iterations instead of the 15 of the mesh's own order, so the rows are met in that order."""
+    n = indptr.shape[0] - 1
+    x = np.zeros(n, dtype=np.int64)
+    nxt = 1
+    for t in range(n):                       # pass 1: a row whose neighbours are all free, with them
+        i = visit[t]
+        if x[i] != 0:
+            continue
+        has_agg = False
+        has_nb = False
+        for p in range(indptr[i], indptr[i + 1]):
+            j = indices[p]
+            if j != i:
+                has_nb = True
+                if x[j] != 0:
+                    has_agg = True
+                    break
+        if not has_nb:
+            x[i] = -n
+        elif not has_agg:
+            x[i] = nxt
+            for p in range(indptr[i], indptr[i + 1]):
+                x[indices[p]] = nxt
+            nxt += 1
+    rank = np.empty(n, dtype=np.int64)
+    for t in range(n):
+        rank[visit[t]] = t
+    for t in range(n):                       # pass 2: a free row joins a neighbour's aggregate,
+        i = visit[t]                         # the first neighbour in the visiting order's
+        if x[i] == 0:
+            best = -1
+            for p in range(indptr[i], indptr[i + 1]):
+                j = indices[p]
+                if j != i and x[j] > 0 and (best < 0 or rank[j] < rank[best]):
+                    best = j
+            if best >= 0:
+                x[i] = -x[best]
+    nxt -= 1
+    for t in range(n):                       # pass 3: what is left, with its free neighbours
+        i = visit[t]
+        xi = x[i]
+        if xi != 0:
+            if xi > 0:
+                x[i] = xi - 1
+            elif xi == -n:
+                x[i] = -1
+            else:
+                x[i] = -xi - 1
+            continue
+        x[i] = nxt
+        for p in range(indptr[i], indptr[i + 1]):
+            j = indices[p]
+            if x[j] == 0:
+                x[j] = nxt
+        nxt += 1
+    return x, nxt
+
+
+def hierarchy(a: sp.csr_matrix, colours=None, visit=None) -> VCycle:
+    """The plain-aggregation hierarchy of a symmetric positive definite matrix, as a VCycle
+    (colours: see VCycle).  visit: the order the fine rows are aggregated in (default theirs)."""
     import pyamg
-    ml = pyamg.smoothed_aggregation_solver(a.tocsr(), symmetry="hermitian", smooth=None, max_coarse=300,
-                                           coarse_solver="splu")
-    return VCycle(ml)
+    a = a.tocsr()
+    aggregate = "standard"
+    if visit is not None and a.shape[0] > 300:
+        a.sort_indices()
+        agg, n_agg = _aggregate(a.indptr, a.indices, np.ascontiguousarray(visit, dtype=np.int64))
+        rows = np.flatnonzero(agg >= 0)
+        aggop = sp.csr_matrix((np.ones(len(rows)), (rows, agg[rows])), shape=(a.shape[0], n_agg))
+        aggregate = [("predefined", {"AggOp": aggop}), "standard"]
+    ml = pyamg.smoothed_aggregation_solver(a, symmetry="hermitian", smooth=None, max_coarse=300,
+                                           coarse_solver="splu", aggregate=aggregate)
+    return VCycle(ml, colours)
 
 
 def compile_kernels() -> None:
@@ -392,6 +489,7 @@ def compile_kernels() -> None:
     _dot_par(np.ones(3), np.ones(3))
     for m in (a, permuted):
         _colour_order(m)
+        _aggregate(m.indptr, m.indices, order)
         ip, ix, dv = m.indptr, m.indices, m.data
         x = np.zeros((3, 2))
         b = np.ones((3, 2))

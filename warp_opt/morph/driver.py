@@ -238,15 +238,19 @@ class Morpher:
         node_unit, basis, planes = self.treatment.build(self.mesh, driven)
         umap = unit_map(node_unit, basis, self.mesh.dim)
         setup = _SetUp(self._build)
+        colours = colour_units(self.mesh.topology, umap.node_unit, *umap.copies)
         setup.update({"umap": umap, "planes": planes, "node_unit": umap.node_unit,
                       "anchor": None, "use_anchor": self.options.anchor,    # the Laplacians' only: see _anchor
-                      "predictor": None,
-                      "colours": colour_units(self.mesh.topology, umap.node_unit, *umap.copies)})
+                      "predictor": None, "colours": colours,
+                      "sweep_order": sweep_order(self.mesh.topology, umap, *colours)})
         if self.options.predictor:
             o = self.options
+            colour = np.empty(umap.n_units, dtype=np.int64)
+            colour[colours[1]] = np.repeat(np.arange(len(colours[0]) - 1), np.diff(colours[0]))
             setup["predictor"] = Predictor(self.mesh, umap, o.chi, o.gamma, cg_maxiter=o.cg_iterations,
                                            rtol=o.cg_rtol, strain=o.region_strain, rings=o.region_rings,
-                                           restiffen_below=o.restiffen_below)
+                                           restiffen_below=o.restiffen_below,
+                                           unit_order=(setup["sweep_order"][0], colour))
         if self.options.method == "constrained" and self.options.parallel:
             self._build(setup, "layout")      # the default smoother's: built now, with the rest of the set-up
         self._setups[key] = setup
@@ -258,7 +262,7 @@ class Morpher:
         umap = setup["umap"]
         top = self.mesh.topology
         if key == "layout":
-            order = sweep_order(top, umap, *setup["colours"])
+            order = setup["sweep_order"]
             units = build_units(top, umap.node_unit, umap.basis, order)
             w, b, l0 = self._weights(units, self.mesh.points[order[1]])
             setup["layout"] = {"order": order, "arrays": units.arrays(), "w": w, "b": b, "l0": l0,

@@ -131,8 +131,11 @@ class _Block:
     re-factorisation per increment), in 3D by conjugate gradients preconditioned with the
     increment's own AMG hierarchy, from the previous increment's solution."""
 
-    def __init__(self, owner: "Predictor", p: sp.csr_matrix, comps, k0: sp.csr_matrix):
+    def __init__(self, owner: "Predictor", p: sp.csr_matrix, comps, k0: sp.csr_matrix, ordered=None):
         self.owner, self.p, self.pt, self.comps = owner, p.tocsr(), p.T.tocsr(), comps
+        # when the unknowns are numbered colour by colour: (the colour, the unit) of each
+        self.ordered = ordered
+        self.local = None
         self.rows = np.flatnonzero(np.diff(self.p.indptr) > 0)      # the entries it solves for
         self._k0 = k0
         self._a0 = None
@@ -179,7 +182,7 @@ class _Block:
             if self.owner.solver == "lu":
                 self.lu0 = _Factor(self.a0, lambda: self.coords(self.p))
             else:
-                self.amg0 = self.owner._amg(self.a0)
+                self.amg0 = self.owner._amg(self.a0, self.ordered)
         return self.lu0 if self.lu0 is not None else self.amg0
 
     def solve_base(self, k0: sp.csr_matrix, b: np.ndarray) -> np.ndarray:
@@ -207,7 +210,7 @@ class _Block:
             self._reach = abs(self._pc).T.tocsr()
         pc = self._pc
         outside = (self._reach @ (~interior_rows).astype(float)) > 0
-        local = np.flatnonzero(~outside)
+        local = self.local = np.flatnonzero(~outside)
         self.pl = pc[:, local].tocsr()
         self.plt = self.pl.T.tocsr()
         self.local_rows = np.flatnonzero(np.diff(self.pl.indptr) > 0)
@@ -284,7 +287,7 @@ class _Block:
             # increment's hierarchy made the later ones take 16 and 26 iterations instead of 9 and
             # 9 (wedge, 536 000 tetrahedra: 1.76 -> 1.47 s per design, the same mesh to 4 digits)
             o.stats["factorisations"] += 1
-            self.ref = o._amg(a)
+            self.ref = o._amg(a, None if self.ordered is None else tuple(v[self.local] for v in self.ordered))
             start = self.last
             if start is None:
                 # the first increment from the linear solution's: known holds it on every entry, and
@@ -342,7 +345,7 @@ class Predictor:
 
     def __init__(self, mesh: Mesh, units: UnitMap, chi: float = 1.0, gamma: float = 2.0,
                  cg_maxiter: int = 120, solver: str = "auto", rtol: float = 1e-4, strain: float = 0.1,
-                 rings: int = 6, restiffen_below: float | None = None):
+                 rings: int = 6, restiffen_below: float | None = None, unit_order=None):
         self.mesh = mesh
         self.restiffen_below = restiffen_below
         self.rtol = rtol
@@ -377,15 +380,20 @@ class Predictor:
             groups: dict[bytes, list[int]] = {}
             for m in range(d):
                 groups.setdefault(free[:, m].tobytes(), []).append(m)
+            # with AMG, a block's unknowns in the smoother's colour order (unit_order: (order, colour
+            # of each unit), units.sweep_order) when given: the hierarchy's fine level needs no
+            # colouring or renumbering of its own (see amg.VCycle)
+            ordered = unit_order is not None and solver == "amg"
             for comps in groups.values():
                 sel = free[:, comps[0]]
                 index = np.full(units.n_units, -1, dtype=np.int64)
-                index[sel] = np.arange(sel.sum())
+                chosen = unit_order[0][sel[unit_order[0]]] if ordered else np.flatnonzero(sel)
+                index[chosen] = np.arange(len(chosen))
                 nodes = np.flatnonzero(movable)
                 nodes = nodes[sel[self.node_unit[nodes]]]
                 p = sp.csr_matrix((np.ones(len(nodes)), (nodes, index[self.node_unit[nodes]])),
                                   shape=(n, int(sel.sum())))
-                self.blocks.append(_Block(self, p, comps, self.k0))
+                self.blocks.append(_Block(self, p, comps, self.k0, (unit_order[1][chosen], chosen) if ordered else None))
         self.n_unknowns = sum(b.n for b in self.blocks)
         self.reset()
 
@@ -410,12 +418,17 @@ class Predictor:
         return sp.csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
                              shape=(n * d, int(offs[-1])))
 
-    def _amg(self, a):
-        """Plain-aggregation AMG V-cycle for a (reduced) predictor matrix (:mod:`.amg`).
+    def _amg(self, a, ordered=None):
+        """Plain-aggregation AMG V-cycle for a (reduced) predictor matrix (:mod:`.amg`).  ordered:
+        (colour, unit) of each unknown when they are numbered colour by colour; the fine level is
+        then used in that numbering and aggregated in the units' order (see amg.hierarchy).
 
         (Giving it the rigid translations as near-null space for the coupled sliding
         systems was tried: set-up 3x slower, no fewer iterations.)"""
-        return amg.hierarchy(a)
+        if ordered is None:
+            return amg.hierarchy(a)
+        colours, unit = ordered
+        return amg.hierarchy(a, colours, np.argsort(unit, kind="stable"))
 
     # -- assembly ------------------------------------------------------------------
     def _assemble(self, kcell) -> sp.csr_matrix:
