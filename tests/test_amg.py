@@ -69,25 +69,30 @@ def test_columns_are_independent_and_the_result_does_not_depend_on_the_thread_co
         np.testing.assert_allclose(vc.apply(b[:, [j]])[:, 0], one[:, j], rtol=1e-12, atol=1e-14)
 
 
-def test_it_is_a_good_preconditioner():
-    """CG with it reaches 1e-8 in far fewer iterations than the system's size suggests."""
-    vc = amg.hierarchy(A)
-    b = np.ones((A.shape[0], 1))
+def _pcg(vc, m, b, rtol=1e-8, maxiter=60):
+    """Conjugate gradients on m x = b preconditioned by the V-cycle: (x, iterations)."""
     x = vc.apply(b)
-    r = b - A @ x
+    r = b - m @ x
     z = vc.apply(r)
     p = z.copy()
     rz = float(np.vdot(r, z))
-    for it in range(1, 60):
-        q = A @ p
+    for it in range(1, maxiter):
+        q = m @ p
         alpha = rz / float(np.vdot(p, q))
         x += alpha * p
         r -= alpha * q
-        if np.linalg.norm(r) <= 1e-8 * np.linalg.norm(b):
-            break
+        if np.linalg.norm(r) <= rtol * np.linalg.norm(b):
+            return x, it
         z = vc.apply(r)
         rz, rz_old = float(np.vdot(r, z)), rz
         p = z + (rz / rz_old) * p
+    return x, maxiter
+
+
+def test_it_is_a_good_preconditioner():
+    """CG with it reaches 1e-8 in far fewer iterations than the system's size suggests."""
+    b = np.ones((A.shape[0], 1))
+    x, it = _pcg(amg.hierarchy(A), A, b)
     assert np.linalg.norm(A @ x - b) <= 1e-8 * np.linalg.norm(b)
     assert it <= 30
 
@@ -162,24 +167,9 @@ def test_a_fine_level_given_in_colour_order_is_used_as_it_is():
     uv, vu = float(np.vdot(u, vc.apply(v))), float(np.vdot(v, vc.apply(u)))
     assert abs(uv - vu) <= 1e-10 * max(abs(uv), 1.0)
     b = rng.standard_normal((B.shape[0], 2))
-
-    def iterations(vcycle, m, rhs):
-        x = vcycle.apply(rhs)
-        r = rhs - m @ x
-        z = vcycle.apply(r)
-        p, rz = z.copy(), float(np.vdot(r, z))
-        for it in range(1, 60):
-            q = m @ p
-            alpha = rz / float(np.vdot(p, q))
-            x += alpha * p
-            r -= alpha * q
-            if np.linalg.norm(r) <= 1e-8 * np.linalg.norm(rhs):
-                return it
-            z = vcycle.apply(r)
-            rz, rz_old = float(np.vdot(r, z)), rz
-            p = z + (rz / rz_old) * p
-        return 60
-    assert iterations(vc, B, b) <= iterations(vc0, A, b[np.argsort(order)]) + 1
+    x, it = _pcg(vc, B, b)
+    assert np.linalg.norm(B @ x - b) <= 1e-8 * np.linalg.norm(b)
+    assert it <= _pcg(vc0, A, b[np.argsort(order)])[1] + 1
     # colours that are not non-decreasing are refused
     import pytest
     with pytest.raises(ValueError):
