@@ -174,3 +174,18 @@ def test_a_fine_level_given_in_colour_order_is_used_as_it_is():
     import pytest
     with pytest.raises(ValueError):
         amg.hierarchy(B, colours[::-1].copy(), np.argsort(order))
+
+
+def test_a_pre_smoothing_sweep_from_zero_skips_only_zero_terms():
+    # zero=True stops each row's sum at its colour's first column: the same floats as the full sum
+    vc = amg.hierarchy(A)
+    rng = np.random.default_rng(6)
+    for lv in vc.levels:
+        ip, ix, dv = lv["csr"]
+        for k in (1, 2, 3):
+            b = rng.standard_normal((len(ip) - 1, k)) * 10.0 ** rng.integers(-6, 6, (len(ip) - 1, 1))
+            for gs in (amg._gs_seq, amg._gs_par):
+                full, short = np.zeros_like(b), np.zeros_like(b)
+                gs(ip, ix, dv, lv["dinv"], full, b, lv["col_ptr"], False, False)
+                gs(ip, ix, dv, lv["dinv"], short, b, lv["col_ptr"], False, True)
+                assert np.array_equal(full, short)

@@ -33,19 +33,30 @@ _PARALLEL_FROM = 20_000
 # _PARALLEL_FROM rows is not worth waking the other threads for.
 
 @njit(cache=True)
-def _gs_seq(indptr, indices, data, dinv, x, b, col_ptr, reverse):
+def _gs_seq(indptr, indices, data, dinv, x, b, col_ptr, reverse, zero):
     """One multicolour Gauss-Seidel sweep of A x = b on every column of x (in place):
     x_i <- x_i + (b_i - (A x)_i) / a_ii, the rows numbered colour by colour (colour c is rows
-    col_ptr[c]:col_ptr[c + 1]), the colours in ascending order or, with reverse, descending."""
+    col_ptr[c]:col_ptr[c + 1]), the colours in ascending order or, with reverse, descending.
+
+    zero: x is 0 on entry and the sweep ascends (a V-cycle's pre-smoother), so a row of colour c
+    sees nonzero x only in the colours before it, the columns below col_ptr[c]: its sum stops
+    there (the rows' columns are sorted), skipping terms that are all 0 * x = 0.  The same
+    floats; the duct's pre-smoothing reads about half of the matrix."""
     nc = col_ptr.shape[0] - 1
     k = x.shape[1]
     for cc in range(nc):
         c = nc - 1 - cc if reverse else cc
+        lo = col_ptr[c]
         if k == 2:
             for i in range(col_ptr[c], col_ptr[c + 1]):
                 s0 = 0.0
                 s1 = 0.0
-                for p in range(indptr[i], indptr[i + 1]):
+                end = indptr[i + 1]
+                if zero:
+                    end = indptr[i]
+                    while end < indptr[i + 1] and indices[end] < lo:
+                        end += 1
+                for p in range(indptr[i], end):
                     j = indices[p]
                     a = data[p]
                     s0 += a * x[j, 0]
@@ -54,15 +65,20 @@ def _gs_seq(indptr, indices, data, dinv, x, b, col_ptr, reverse):
                 x[i, 1] += (b[i, 1] - s1) * dinv[i]
         else:
             for i in range(col_ptr[c], col_ptr[c + 1]):
+                end = indptr[i + 1]
+                if zero:
+                    end = indptr[i]
+                    while end < indptr[i + 1] and indices[end] < lo:
+                        end += 1
                 for m in range(k):
                     s = 0.0
-                    for p in range(indptr[i], indptr[i + 1]):
+                    for p in range(indptr[i], end):
                         s += data[p] * x[indices[p], m]
                     x[i, m] += (b[i, m] - s) * dinv[i]
 
 
 @njit(parallel=True, cache=True)
-def _gs_par(indptr, indices, data, dinv, x, b, col_ptr, reverse):
+def _gs_par(indptr, indices, data, dinv, x, b, col_ptr, reverse, zero):
     """_gs_seq with the rows of a colour updated in parallel (they are not coupled: the same result)."""
     nc = col_ptr.shape[0] - 1
     k = x.shape[1]
@@ -74,7 +90,12 @@ def _gs_par(indptr, indices, data, dinv, x, b, col_ptr, reverse):
                 i = lo + t
                 s0 = 0.0
                 s1 = 0.0
-                for p in range(indptr[i], indptr[i + 1]):
+                end = indptr[i + 1]
+                if zero:
+                    end = indptr[i]
+                    while end < indptr[i + 1] and indices[end] < lo:
+                        end += 1
+                for p in range(indptr[i], end):
                     j = indices[p]
                     a = data[p]
                     s0 += a * x[j, 0]
@@ -84,9 +105,14 @@ def _gs_par(indptr, indices, data, dinv, x, b, col_ptr, reverse):
         else:
             for t in prange(col_ptr[c + 1] - lo):
                 i = lo + t
+                end = indptr[i + 1]
+                if zero:
+                    end = indptr[i]
+                    while end < indptr[i + 1] and indices[end] < lo:
+                        end += 1
                 for m in range(k):
                     s = 0.0
-                    for p in range(indptr[i], indptr[i + 1]):
+                    for p in range(indptr[i], end):
                         s += data[p] * x[indices[p], m]
                     x[i, m] += (b[i, m] - s) * dinv[i]
 
@@ -384,10 +410,10 @@ class VCycle:
         ip, ix, dv = lv["csr"]
         gs = _gs_par if lv["parallel"] else _gs_seq
         x = np.zeros_like(b)
-        gs(ip, ix, dv, lv["dinv"], x, b, lv["col_ptr"], False)
+        gs(ip, ix, dv, lv["dinv"], x, b, lv["col_ptr"], False, True)
         res = _axpy(lv["csr"], x, b, -1.0, lv["parallel"])
         x += product(lv["p"], self._cycle(i + 1, product(lv["r"], res)))
-        gs(ip, ix, dv, lv["dinv"], x, b, lv["col_ptr"], True)
+        gs(ip, ix, dv, lv["dinv"], x, b, lv["col_ptr"], True, False)
         return x
 
 
@@ -495,9 +521,9 @@ def compile_kernels() -> None:
         b = np.ones((3, 2))
         out = np.empty((3, 2))
         for gs in (_gs_seq, _gs_par):
-            gs(ip, ix, dv, 1.0 / m.diagonal(), x, b, cp, False)
+            gs(ip, ix, dv, 1.0 / m.diagonal(), x, b, cp, False, True)
         for kernel in (_axpy_seq, _axpy_par):
             kernel(ip, ix, dv, x, b, -1.0, out)
         x1 = np.zeros((3, 1))
         for gs in (_gs_seq, _gs_par):       # the other loop (any column count) types the same
-            gs(ip, ix, dv, 1.0 / m.diagonal(), x1, x1.copy(), cp, True)
+            gs(ip, ix, dv, 1.0 / m.diagonal(), x1, x1.copy(), cp, True, False)

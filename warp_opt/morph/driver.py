@@ -318,14 +318,17 @@ class Morpher:
             self.options.max_sweeps = keep
         return x, history
 
-    def _smooth(self, x: np.ndarray, history: list, setup=None, progress=None, active=None) -> tuple[int, bool]:
+    def _smooth(self, x: np.ndarray, history: list, setup=None, progress=None, active=None,
+                inverted: int | None = None) -> tuple[int, bool]:
         """Sweeps until every unit is converged (or stalled); returns (sweeps, converged).
 
-        progress(sweep, inverted) is called after every sweep."""
+        progress(sweep, inverted) is called after every sweep; inverted: x's inverted cells, when
+        the caller has just counted them."""
         setup = setup or self._setup(np.zeros(0, dtype=np.int64))
         o = self.options
         act = np.ones(setup["umap"].n_units, dtype=np.uint8) if active is None else active
-        inverted = count_inverted(x, self.mesh.cells)
+        if inverted is None:
+            inverted = count_inverted(x, self.mesh.cells)
         if o.method == "constrained" and o.parallel:
             # the parallel sweep runs on its own numbering of the nodes and units: x is copied in
             # and out (2 ms at 1.2 M tetrahedra), the visits and their arithmetic are the same
@@ -416,13 +419,14 @@ class Morpher:
                         du[driven] = tk[driven] - x[driven]
                         x += setup["predictor"].increment(x, du)
                     x[driven] = tk[driven]                 # exact prescribed positions
-                inv_pred = max(inv_pred, count_inverted(x, cells))
+                inv_step = count_inverted(x, cells)
+                inv_pred = max(inv_pred, inv_step)
                 bar = None
                 if progress is not None:
                     # sweeps have no known total: the bar creeps towards the step's end
                     bar = lambda s, inv, k=k: progress((k - 1 + s / (s + 20.0)) / n_sub,  # noqa: E731
                                                        f"sub-step {k}/{n_sub}, sweep {s}, {inv} inverted")
-                s, _ = self._smooth(x, history, setup, bar, self._first_active(setup))
+                s, _ = self._smooth(x, history, setup, bar, self._first_active(setup), inv_step)
                 sweeps += s
                 if o.snap:
                     snap_periodic(x, self.mesh, node_unit)
