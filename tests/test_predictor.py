@@ -5,7 +5,7 @@ import pytest
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from conftest import structured_square
+from conftest import structured_cube, structured_square
 from warp_opt import BoundaryMotion, Morpher, Rotate, Translate
 from warp_opt.morph import cholesky, fem, predictor
 from warp_opt.morph.kernels import qualities
@@ -161,7 +161,7 @@ def test_fixed_scatter_assembly_equals_the_sparse_products(naca_mesh):
     for block in pred.blocks:
         if block.pl is None or block.pl.shape[1] == 0:
             continue
-        a = block.solve_scalar(values, mesh.cells[pred.region_cells], known[:, block.comps])
+        a = block.solve_scalar(values, pred.region_cells, known[:, block.comps])
         block.ref = None                           # a fresh factorisation for the other path
         b = block.solve_local(k, known[:, block.comps])
         np.testing.assert_allclose(a, b, rtol=1e-11, atol=1e-13)
@@ -278,18 +278,51 @@ def test_over_relaxation_only_where_eq8_guards_it():
     assert MorphOptions(omega=0.7).omega == 0.7
 
 
-def test_pattern_slots_equal_numpy_unique_of_row_major_keys():
-    rng = np.random.default_rng(3)
-    for n, k in ((1, 3), (7, 3), (50, 4)):
-        unk = rng.integers(-1, n, (60, k))
-        slot, indptr, indices = fem.pattern_slots(unk, n)
-        rows = np.repeat(unk, k, axis=1).ravel()
-        cols = np.tile(unk, (1, k)).ravel()
-        inner = (rows >= 0) & (cols >= 0)
-        uniq, ref = np.unique(rows[inner] * n + cols[inner], return_inverse=True)
-        assert np.array_equal(slot[inner], ref.ravel()) and np.all(slot[~inner] == -1)
-        assert np.array_equal(indices, uniq % n)
-        assert np.array_equal(indptr, np.concatenate([[0], np.cumsum(np.bincount(uniq // n, minlength=n))]))
+@pytest.mark.parametrize("mesh_name", ["naca", "cube"])
+def test_region_slots_equal_numpy_unique_of_the_regions_entries(naca_mesh, mesh_name):
+    # a block's unknowns with periodic-like copies (two far-apart nodes sharing one), a random
+    # region, its local unknowns those whose every node has all its cells in the region: the
+    # pattern, the slots and the coupling entries against numpy on the region's own cells
+    mesh = naca_mesh if mesh_name == "naca" else structured_cube(5)
+    rng = np.random.default_rng(5)
+    n_nodes, (m, k) = mesh.n_nodes, mesh.cells.shape
+    node_unk = np.full(n_nodes, -1, dtype=np.int64)
+    chosen = rng.permutation(n_nodes)[: int(0.8 * n_nodes)]
+    node_unk[chosen] = rng.permutation(len(chosen))
+    far = np.argsort(np.linalg.norm(mesh.points - mesh.points[chosen[0]], axis=1))[-1]
+    if node_unk[far] >= 0:
+        node_unk[far] = node_unk[chosen[0]]                    # two copies of one unknown
+    nb = node_unk.max() + 1
+    used = np.flatnonzero(node_unk >= 0)
+    pt = sp.csr_matrix((np.ones(len(used)), (node_unk[used], used)), shape=(nb, n_nodes))
+    top = mesh.topology
+    indptr0, indices0 = fem.unknown_pattern(top.node_ptr, top.node_adj, node_unk, pt.indptr, pt.indices)
+    slot0 = fem.cell_slots(indptr0, indices0, node_unk, mesh.cells)
+    centre = mesh.points[rng.integers(n_nodes)]
+    hot = np.linalg.norm(mesh.points[mesh.cells].mean(axis=1) - centre, axis=1) < 0.4 * np.ptp(mesh.points, axis=0).max()
+    region = np.flatnonzero(hot)
+    interior = np.ones(n_nodes, dtype=bool)
+    interior[np.unique(mesh.cells[~hot])] = False
+    ok = np.ones(nb, dtype=bool)
+    np.logical_and.at(ok, node_unk[used], interior[used])
+    local = np.flatnonzero(ok)
+    assert 0 < len(local) < nb
+    indptr, indices, inner, slot, couple, couple_row, couple_col = fem.region_slots(
+        indptr0, indices0, slot0, node_unk, local, region, mesh.cells)
+    lmap = np.full(nb, -1)
+    lmap[local] = np.arange(len(local))
+    cells = mesh.cells[region]
+    cu = np.where(node_unk[cells] >= 0, lmap[np.maximum(node_unk[cells], 0)], -1)
+    rows, cols = np.repeat(cu, k, axis=1).ravel(), np.tile(cu, (1, k)).ravel()
+    both = (rows >= 0) & (cols >= 0)
+    uniq, ref = np.unique(rows[both] * len(local) + cols[both], return_inverse=True)
+    assert np.array_equal(inner, np.flatnonzero(both)) and np.array_equal(slot, ref.ravel())
+    assert np.array_equal(indices, uniq % len(local))
+    assert np.array_equal(indptr, np.concatenate([[0], np.cumsum(np.bincount(uniq // len(local), minlength=len(local)))]))
+    one = (rows >= 0) & (cols < 0)
+    assert np.array_equal(couple, np.flatnonzero(one)) and np.array_equal(couple_row, rows[one])
+    e = np.flatnonzero(one)
+    assert np.array_equal(couple_col, cells.ravel()[(e // (k * k)) * k + e % k])
 
 
 def test_a_2d_design_mesh_does_not_depend_on_the_design_morphed_before_it(naca_mesh):

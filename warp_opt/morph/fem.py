@@ -173,67 +173,174 @@ def restiffened_values(points, cells, fallback, base_k, vol0, sign0, gamma):
     return out
 
 
-@njit(cache=True)
-def pattern_slots(unk, n):
-    """The CSR pattern of the element matrices of cells whose vertices are the unknowns unk
-    (n_cells, d+1) (-1: not an unknown), and where each entry goes in it.
+@njit(cache=True, parallel=True)
+def unknown_pattern(node_ptr, node_adj, node_unk, unk_ptr, unk_nodes):
+    """The CSR pattern of a P1 matrix on a block's unknowns: row u holds u and the unknowns of
+    its nodes' neighbours, sorted.  node_ptr, node_adj : each node's neighbours (through an edge);
+    node_unk : each node's unknown (-1: none); unk_ptr, unk_nodes : each unknown's nodes (its
+    periodic copies).  Any two vertices of a simplex share an edge, so a pair is in it when some
+    cell holds both; built from the adjacency, in parallel."""
+    n = unk_ptr.shape[0] - 1
+    bound = np.zeros(n + 1, dtype=np.int64)
+    for u in range(n):
+        s = 0
+        for t in range(unk_ptr[u], unk_ptr[u + 1]):
+            i = unk_nodes[t]
+            s += node_ptr[i + 1] - node_ptr[i] + 1
+        bound[u + 1] = bound[u] + s
+    buf = np.empty(bound[n], dtype=np.int32)
+    width = np.zeros(n + 1, dtype=np.int64)
+    for u in prange(n):
+        base = bound[u]
+        w = 0
+        for t in range(unk_ptr[u], unk_ptr[u + 1]):
+            i = unk_nodes[t]
+            for q in range(node_ptr[i] - 1, node_ptr[i + 1]):
+                j = node_unk[i if q < node_ptr[i] else node_adj[q]]
+                if j < 0:
+                    continue
+                s = w - 1                            # insertion into the sorted, distinct columns
+                while s >= 0 and buf[base + s] > j:
+                    s -= 1
+                if s >= 0 and buf[base + s] == j:
+                    continue
+                for v in range(w, s + 1, -1):
+                    buf[base + v] = buf[base + v - 1]
+                buf[base + s + 1] = j
+                w += 1
+        width[u + 1] = w
+    for u in range(n):
+        width[u + 1] += width[u]
+    indices = np.empty(width[n], dtype=np.int32)
+    for u in prange(n):
+        for v in range(width[u + 1] - width[u]):
+            indices[width[u] + v] = buf[bound[u] + v]
+    return width, indices
 
-    Returns (slot, indptr, indices): slot (n_cells * (d+1)^2,) is the CSR position of entry
-    (cell, a, b) of the flattened element matrices (-1 where unk[cell, a] or unk[cell, b] is -1);
-    the columns of a row are sorted (np.unique of the row-major keys gives the same pattern).
-    Linear time: the (cell, a) rows are bucketed by unknown, and each row's columns found with a
-    marker array (np.unique took 0.35 s for the 659 000-node cascade's region)."""
-    m, k = unk.shape
-    count = np.zeros(n + 1, dtype=np.int64)
-    for c in range(m):
+
+@njit(cache=True, parallel=True)
+def cell_slots(indptr, indices, node_unk, cells):
+    """Where each entry (cell, a, b) of every cell's element matrix goes in the pattern (indptr,
+    indices) of :func:`unknown_pattern` (int32, -1 where a vertex has no unknown), by bisection
+    in the row, in parallel: built once per base mesh, then every region's slots are looked up."""
+    m, k = cells.shape
+    kk = k * k
+    slot = np.empty(m * kk, dtype=np.int32)
+    for c in prange(m):
         for a in range(k):
-            if unk[c, a] >= 0:
-                count[unk[c, a] + 1] += 1
-    for i in range(n):
-        count[i + 1] += count[i]
-    blocks = np.empty(count[n], dtype=np.int64)          # (cell, a) rows grouped by unknown
-    fill = count[:n].copy()
-    for c in range(m):
-        for a in range(k):
-            r = unk[c, a]
-            if r >= 0:
-                blocks[fill[r]] = c * k + a
-                fill[r] += 1
-    slot = np.full(m * k * k, -1, dtype=np.int64)
-    indptr = np.zeros(n + 1, dtype=np.int64)
-    indices = np.empty(count[n] * k, dtype=np.int32)
-    marker = np.full(n, -1, dtype=np.int64)
-    cols = np.empty(count[n] * k, dtype=np.int64)
-    nnz = 0
-    for r in range(n):
+            ua = node_unk[cells[c, a]]
+            for b in range(k):
+                ub = node_unk[cells[c, b]]
+                if ua < 0 or ub < 0:
+                    slot[c * kk + a * k + b] = -1
+                    continue
+                lo, hi = indptr[ua], indptr[ua + 1] - 1
+                while lo < hi:
+                    mid = (lo + hi) // 2
+                    if indices[mid] < ub:
+                        lo = mid + 1
+                    else:
+                        hi = mid
+                slot[c * kk + a * k + b] = lo
+    return slot
+
+
+@njit(cache=True, parallel=True)
+def region_slots(indptr0, indices0, slot0, node_unk, local, region, cells):
+    """The pattern of the element matrices of a region's cells on its local unknowns, where each
+    entry goes in it, and the region's coupling entries, restricted from the pattern of every cell
+    (:func:`unknown_pattern`, :func:`cell_slots`: once per base mesh) in parallel passes.
+
+    local : the local unknowns (ascending; local number = place); region : the region's cells
+    (ascending), among them every cell at a node of a local unknown (a local unknown is interior
+    to the region), so the local pattern is the base one's rows and columns of the local unknowns.
+
+    Returns indptr, indices (the local pattern, each row's columns sorted: np.unique of the
+    row-major keys of the region's entries gives the same), inner (the region's entries
+    (cell, a, b), flattened as the element values are, between two local unknowns, ascending)
+    with slot (their CSR positions), and couple, couple_row, couple_col (the entries of a local
+    unknown's row whose column b is not a local unknown, ascending: the entry, its local row, the
+    node cells[region[cell], b]).  Ascending, so the bincounts over them sum in the order they
+    did.  The 536 000-tetrahedron wedge's region (420 000 cells): a design's pattern built from
+    its cells by a sequential bucketing, and numpy's coupling arrays, took 0.10 s."""
+    nb = indptr0.shape[0] - 1
+    nl = local.shape[0]
+    k = cells.shape[1]
+    kk = k * k
+    lmap = np.full(nb, -1, dtype=np.int64)
+    for r in range(nl):
+        lmap[local[r]] = r
+    width = np.zeros(nl + 1, dtype=np.int64)
+    for r in prange(nl):
+        w = 0
+        for p in range(indptr0[local[r]], indptr0[local[r] + 1]):
+            if lmap[indices0[p]] >= 0:
+                w += 1
+        width[r + 1] = w
+    for r in range(nl):
+        width[r + 1] += width[r]
+    indptr = width
+    indices = np.empty(indptr[nl], dtype=np.int32)
+    pos = np.empty(indices0.shape[0], dtype=np.int32)    # a base entry's place in the local pattern
+    for p in prange(indices0.shape[0]):
+        pos[p] = -1
+    for r in prange(nl):
+        q = indptr[r]
+        for p in range(indptr0[local[r]], indptr0[local[r] + 1]):
+            j = lmap[indices0[p]]
+            if j >= 0:
+                indices[q] = j
+                pos[p] = q
+                q += 1
+    m = region.shape[0]
+    chunks = 16          # fixed: the lists come out in entry order on any thread count
+    n_inner = np.zeros(chunks + 1, dtype=np.int64)
+    n_couple = np.zeros(chunks + 1, dtype=np.int64)
+    for ch in prange(chunks):
+        ni = 0
         nc = 0
-        for t in range(count[r], count[r + 1]):
-            c = blocks[t] // k
-            for b in range(k):
-                j = unk[c, b]
-                if j >= 0 and marker[j] < 0:
-                    marker[j] = 0
-                    cols[nc] = j
-                    nc += 1
-        for a in range(1, nc):                   # insertion sort of the row's few columns
-            j = cols[a]
-            b = a - 1
-            while b >= 0 and cols[b] > j:
-                cols[b + 1] = cols[b]
-                b -= 1
-            cols[b + 1] = j
-        for a in range(nc):
-            marker[cols[a]] = nnz + a
-            indices[nnz + a] = cols[a]
-        for t in range(count[r], count[r + 1]):
-            e = blocks[t]
-            c = e // k
-            for b in range(k):
-                j = unk[c, b]
-                if j >= 0:
-                    slot[e * k + b] = marker[j]
-        for a in range(nc):
-            marker[cols[a]] = -1
-        nnz += nc
-        indptr[r + 1] = nnz
-    return slot, indptr, indices[:nnz].copy()
+        for c in range(ch * m // chunks, (ch + 1) * m // chunks):
+            g = region[c]
+            for a in range(k):
+                ua = node_unk[cells[g, a]]
+                if ua < 0 or lmap[ua] < 0:
+                    continue
+                for b in range(k):
+                    s0 = slot0[g * kk + a * k + b]
+                    if s0 >= 0 and pos[s0] >= 0:
+                        ni += 1
+                    else:
+                        nc += 1
+        n_inner[ch + 1] = ni
+        n_couple[ch + 1] = nc
+    for ch in range(chunks):
+        n_inner[ch + 1] += n_inner[ch]
+        n_couple[ch + 1] += n_couple[ch]
+    inner = np.empty(n_inner[chunks], dtype=np.int64)
+    slot = np.empty(n_inner[chunks], dtype=np.int64)
+    couple = np.empty(n_couple[chunks], dtype=np.int64)
+    couple_row = np.empty(n_couple[chunks], dtype=np.int64)
+    couple_col = np.empty(n_couple[chunks], dtype=np.int64)
+    for ch in prange(chunks):
+        ti = n_inner[ch]
+        tc = n_couple[ch]
+        for c in range(ch * m // chunks, (ch + 1) * m // chunks):
+            g = region[c]
+            for a in range(k):
+                ua = node_unk[cells[g, a]]
+                if ua < 0 or lmap[ua] < 0:
+                    continue
+                for b in range(k):
+                    e = c * kk + a * k + b
+                    s0 = slot0[g * kk + a * k + b]
+                    q = pos[s0] if s0 >= 0 else -1
+                    if q >= 0:
+                        inner[ti] = e
+                        slot[ti] = q
+                        ti += 1
+                    else:
+                        couple[tc] = e
+                        couple_row[tc] = lmap[ua]
+                        couple_col[tc] = cells[g, b]
+                        tc += 1
+    return indptr, indices, inner, slot, couple, couple_row, couple_col

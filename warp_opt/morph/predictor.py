@@ -142,6 +142,7 @@ class _Block:
         self.lu0 = None
         self.amg0 = None
         self._pc = self._reach = None
+        self._slots0 = None
         self.ref = None
         self.reset()
 
@@ -216,29 +217,35 @@ class _Block:
         self.local_rows = np.flatnonzero(np.diff(self.pl.indptr) > 0)
         return len(local)
 
-    def _scatter(self, cells: np.ndarray) -> None:
+    def _base_slots(self):
+        """Every cell's element-matrix entries' places in the block's P1 pattern (each node's
+        unknown, the pattern, the slots: fem.unknown_pattern, fem.cell_slots), built the first
+        time a region is solved for, so that a design's region pattern is only looked up."""
+        if self._slots0 is None:
+            mesh = self.owner.mesh
+            node_unk = np.full(self.p.shape[0], -1, dtype=np.int64)
+            node_unk[self.rows] = self.p.indices[self.p.indptr[self.rows]]
+            top = mesh.topology
+            indptr0, indices0 = fem.unknown_pattern(top.node_ptr, top.node_adj, node_unk, self.pt.indptr, self.pt.indices)
+            self._slots0 = (indptr0, indices0, fem.cell_slots(indptr0, indices0, node_unk, mesh.cells), node_unk)
+        return self._slots0
+
+    def _scatter(self, region: np.ndarray) -> None:
         """Where each element-matrix entry of the region's cells goes in the local system.
 
         The pattern is fixed for a morph, so every increment assembles its matrix and right-hand
         side by two weighted bincounts instead of sparse products and a format conversion."""
-        k = cells.shape[1]
-        unk = np.full(self.p.shape[0], -1, dtype=np.int64)
-        unk[self.local_rows] = self.pl.indices[self.pl.indptr[self.local_rows]]
-        cu = unk[cells]                                   # (cells, k): each vertex's unknown or -1
-        nl = self.pl.shape[1]
-        slot, indptr, indices = fem.pattern_slots(cu, nl)
-        inner = np.flatnonzero(slot >= 0)                 # entry (cell, a, b): both are unknowns
-        ur = np.repeat(cu, k, axis=1).ravel()
-        uc = np.tile(cu, (1, k)).ravel()
-        couple = np.flatnonzero((ur >= 0) & (uc < 0))     # an unknown's row, a known column
+        indptr0, indices0, slot0, node_unk = self._base_slots()
+        indptr, indices, inner, slot, couple, couple_row, couple_col = fem.region_slots(
+            indptr0, indices0, slot0, node_unk, self.local, region, self.owner.mesh.cells)
         self.pattern = {
-            "inner": inner, "slot": slot[inner], "nnz": len(indices), "indptr": indptr, "indices": indices,
-            "couple": couple, "couple_row": ur[couple],
-            "couple_col": cells.ravel()[(couple // (k * k)) * k + couple % k], "n": nl}
+            "inner": inner, "slot": slot, "nnz": len(indices), "indptr": indptr, "indices": indices,
+            "couple": couple, "couple_row": couple_row, "couple_col": couple_col, "n": len(self.local)}
 
-    def solve_scalar(self, values: np.ndarray, cells: np.ndarray, known: np.ndarray) -> np.ndarray:
+    def solve_scalar(self, values: np.ndarray, region: np.ndarray, known: np.ndarray) -> np.ndarray:
         """solve_local for a scalar block (unknowns = nodes or periodic pairs, weights 1), assembled
-        from the region's element values (flattened, cells x (d+1)^2) through a fixed scatter."""
+        from the element values (flattened, cells x (d+1)^2) of the region's cells (ascending
+        indices) through a fixed scatter."""
         fixed = known.copy()
         fixed[self.local_rows] = 0.0
         if not np.any(fixed):
@@ -246,7 +253,7 @@ class _Block:
             # without a scatter, a factorisation or an AMG hierarchy
             return fixed
         if self.pattern is None:
-            self._scatter(cells)
+            self._scatter(region)
         pat = self.pattern
         n = pat["n"]
         data = np.bincount(pat["slot"], weights=values[pat["inner"]], minlength=pat["nnz"])
@@ -598,6 +605,6 @@ class Predictor:
                 kv = sp.kron(self._matrix(values, self.region_cells), sp.eye(self.dim), format="csr")
                 out = block.solve_local(kv, out.reshape(-1, 1)).reshape(-1, self.dim)
             else:
-                out[:, block.comps] = block.solve_scalar(values, self.mesh.cells[self.region_cells],
+                out[:, block.comps] = block.solve_scalar(values, self.region_cells,
                                                          out[:, block.comps])
         return out
