@@ -189,3 +189,26 @@ def test_a_pre_smoothing_sweep_from_zero_skips_only_zero_terms():
                 gs(ip, ix, dv, lv["dinv"], full, b, lv["col_ptr"], False, False)
                 gs(ip, ix, dv, lv["dinv"], short, b, lv["col_ptr"], False, True)
                 assert np.array_equal(full, short)
+
+
+def test_galerkin_rebuilds_the_cycle_of_a_restiffened_matrix_on_the_old_aggregates():
+    # the same pattern, every weight re-stiffened by up to 10x: the coarse matrices formed again
+    # on the first matrix's prolongators give a symmetric positive definite cycle that converges
+    # as fast as the new matrix's own hierarchy (the re-stiffened increments of a design)
+    rng = np.random.default_rng(7)
+    off = sp.triu(A, 1).tocsr()
+    off.data *= 10.0 ** rng.uniform(0, 1, off.nnz)
+    off = off + off.T
+    a2 = (off - sp.diags(np.asarray(off.sum(axis=1)).ravel() - 1e-3)).tocsr()
+    vc = amg.galerkin(amg.hierarchy(A), a2)
+    assert len(vc.levels) == len(amg.hierarchy(A).levels)
+    u, v = rng.standard_normal((A.shape[0], 1)), rng.standard_normal((A.shape[0], 1))
+    uv, vu = float(np.vdot(u, vc.apply(v))), float(np.vdot(v, vc.apply(u)))
+    assert abs(uv - vu) <= 1e-10 * max(abs(uv), 1.0) and float(np.vdot(u, vc.apply(u))) > 0.0
+    b = np.ones((A.shape[0], 1))
+    x, it = _pcg(vc, a2, b)
+    assert np.linalg.norm(a2 @ x - b) <= 1e-8 * np.linalg.norm(b)
+    assert it <= _pcg(amg.hierarchy(a2), a2, b)[1] + 2
+    # the same matrix: the coarse matrices are the hierarchy's own (R A P), the cycle the same
+    same = amg.galerkin(amg.hierarchy(A), A)
+    np.testing.assert_allclose(same.apply(b), amg.hierarchy(A).apply(b), rtol=1e-12, atol=1e-14)

@@ -347,6 +347,8 @@ class VCycle:
         which is such an order: the 1.2 M-tetrahedron duct's fine level took 0.055 s to colour and
         order and 0.05 s to renumber."""
         levels = ml.levels
+        # the transfer operators as built (before the colour renumbering), for galerkin()
+        self.transfer = [(lv.P, lv.R) for lv in levels[:-1]]
         perms = []
         for i, lv in enumerate(levels[:-1]):
             if i == 0 and colours is not None:
@@ -498,6 +500,30 @@ def hierarchy(a: sp.csr_matrix, colours=None, visit=None) -> VCycle:
     ml = pyamg.smoothed_aggregation_solver(a, symmetry="hermitian", smooth=None, max_coarse=300,
                                            coarse_solver="splu", aggregate=aggregate)
     return VCycle(ml, colours)
+
+
+class _Level:
+    """A level of a hierarchy rebuilt by :func:`galerkin` (what VCycle reads of pyamg's)."""
+
+    def __init__(self, a, p=None, r=None):
+        self.A, self.P, self.R = a, p, r
+
+
+class _Levels:
+    def __init__(self, levels):
+        self.levels = levels
+
+
+def galerkin(previous: VCycle, a: sp.csr_matrix, colours=None) -> VCycle:
+    """The V-cycle of a matrix a with the same pattern as the one previous was built for, on
+    previous's aggregates and prolongators: only the coarse matrices R A P are formed again."""
+    levels = []
+    m = a.tocsr()
+    for p, r in previous.transfer:
+        levels.append(_Level(m, p, r))
+        m = (r @ m @ p).tocsr()
+    levels.append(_Level(m))
+    return VCycle(_Levels(levels), colours)
 
 
 def compile_kernels() -> None:

@@ -289,12 +289,18 @@ class _Block:
                 self.ref.refactor(a, points)
             sol = self.ref.solve(rhs)
         else:
-            # every increment's matrix gets its own AMG hierarchy (plain aggregation: cheap to
-            # build), and CG starts from the previous increment's solution.  Reusing the first
-            # increment's hierarchy made the later ones take 16 and 26 iterations instead of 9 and
-            # 9 (wedge, 536 000 tetrahedra: 1.76 -> 1.47 s per design, the same mesh to 4 digits)
+            # the first increment of a design gets its matrix's own AMG hierarchy (plain
+            # aggregation), the later ones (the same pattern) that hierarchy's aggregates and
+            # prolongators with their own coarse matrices (amg.galerkin); CG starts from the
+            # previous increment's solution.  The 536 000-tetrahedron wedge: 9, 9 and 9 CG
+            # iterations either way, 0.73 -> 0.67 s a design, side by side; reusing the first
+            # increment's whole hierarchy, coarse matrices too, made them 9, 16 and 26
             o.stats["factorisations"] += 1
-            self.ref = o._amg(a, None if self.ordered is None else tuple(v[self.local] for v in self.ordered))
+            colours = None if self.ordered is None else tuple(v[self.local] for v in self.ordered)
+            if isinstance(self.ref, amg.VCycle) and self.ref.n == a.shape[0]:
+                self.ref = amg.galerkin(self.ref, a, None if colours is None else colours[0])
+            else:
+                self.ref = o._amg(a, colours)
             start = self.last
             if start is None:
                 # the first increment from the linear solution's: known holds it on every entry, and
