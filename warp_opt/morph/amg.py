@@ -32,6 +32,18 @@ _PARALLEL_FROM = 20_000
 # against 1.3 ms).  Each comes in a sequential and a parallel version: a level of fewer than
 # _PARALLEL_FROM rows is not worth waking the other threads for.
 
+@njit(cache=True, inline="always")
+def _row_end(indptr, indices, i, lo, zero):
+    """Where row i's sum may stop: its end, or with zero (x still 0 from column lo on, rows'
+    columns sorted) its first column of lo or more."""
+    if not zero:
+        return indptr[i + 1]
+    end = indptr[i]
+    while end < indptr[i + 1] and indices[end] < lo:
+        end += 1
+    return end
+
+
 @njit(cache=True)
 def _gs_seq(indptr, indices, data, dinv, x, b, col_ptr, reverse, zero):
     """One multicolour Gauss-Seidel sweep of A x = b on every column of x (in place):
@@ -51,11 +63,7 @@ def _gs_seq(indptr, indices, data, dinv, x, b, col_ptr, reverse, zero):
             for i in range(col_ptr[c], col_ptr[c + 1]):
                 s0 = 0.0
                 s1 = 0.0
-                end = indptr[i + 1]
-                if zero:
-                    end = indptr[i]
-                    while end < indptr[i + 1] and indices[end] < lo:
-                        end += 1
+                end = _row_end(indptr, indices, i, lo, zero)
                 for p in range(indptr[i], end):
                     j = indices[p]
                     a = data[p]
@@ -65,11 +73,7 @@ def _gs_seq(indptr, indices, data, dinv, x, b, col_ptr, reverse, zero):
                 x[i, 1] += (b[i, 1] - s1) * dinv[i]
         else:
             for i in range(col_ptr[c], col_ptr[c + 1]):
-                end = indptr[i + 1]
-                if zero:
-                    end = indptr[i]
-                    while end < indptr[i + 1] and indices[end] < lo:
-                        end += 1
+                end = _row_end(indptr, indices, i, lo, zero)
                 for m in range(k):
                     s = 0.0
                     for p in range(indptr[i], end):
@@ -90,11 +94,7 @@ def _gs_par(indptr, indices, data, dinv, x, b, col_ptr, reverse, zero):
                 i = lo + t
                 s0 = 0.0
                 s1 = 0.0
-                end = indptr[i + 1]
-                if zero:
-                    end = indptr[i]
-                    while end < indptr[i + 1] and indices[end] < lo:
-                        end += 1
+                end = _row_end(indptr, indices, i, lo, zero)
                 for p in range(indptr[i], end):
                     j = indices[p]
                     a = data[p]
@@ -105,11 +105,7 @@ def _gs_par(indptr, indices, data, dinv, x, b, col_ptr, reverse, zero):
         else:
             for t in prange(col_ptr[c + 1] - lo):
                 i = lo + t
-                end = indptr[i + 1]
-                if zero:
-                    end = indptr[i]
-                    while end < indptr[i + 1] and indices[end] < lo:
-                        end += 1
+                end = _row_end(indptr, indices, i, lo, zero)
                 for m in range(k):
                     s = 0.0
                     for p in range(indptr[i], end):

@@ -245,6 +245,37 @@ def cell_slots(indptr, indices, node_unk, cells):
     return slot
 
 
+@njit(cache=True, inline="always")
+def _region_entries(lo, hi, region, cells, node_unk, lmap, slot0, pos, fill, ti, tc, inner, slot, couple,
+                    couple_row, couple_col):
+    """region_slots' walk over the region's cells lo:hi: each entry of a local unknown's row goes
+    to inner (its column local too, with its place) or to couple; only counted unless fill.
+    Returns the counts (from ti, tc)."""
+    k = cells.shape[1]
+    kk = k * k
+    for c in range(lo, hi):
+        g = region[c]
+        for a in range(k):
+            ua = node_unk[cells[g, a]]
+            if ua < 0 or lmap[ua] < 0:
+                continue
+            for b in range(k):
+                s0 = slot0[g * kk + a * k + b]
+                q = pos[s0] if s0 >= 0 else -1
+                if q >= 0:
+                    if fill:
+                        inner[ti] = c * kk + a * k + b
+                        slot[ti] = q
+                    ti += 1
+                else:
+                    if fill:
+                        couple[tc] = c * kk + a * k + b
+                        couple_row[tc] = lmap[ua]
+                        couple_col[tc] = cells[g, b]
+                    tc += 1
+    return ti, tc
+
+
 @njit(cache=True, parallel=True)
 def region_slots(indptr0, indices0, slot0, node_unk, local, region, cells):
     """The pattern of the element matrices of a region's cells on its local unknowns, where each
@@ -265,8 +296,6 @@ def region_slots(indptr0, indices0, slot0, node_unk, local, region, cells):
     its cells by a sequential bucketing, and numpy's coupling arrays, took 0.10 s."""
     nb = indptr0.shape[0] - 1
     nl = local.shape[0]
-    k = cells.shape[1]
-    kk = k * k
     lmap = np.full(nb, -1, dtype=np.int64)
     for r in range(nl):
         lmap[local[r]] = r
@@ -296,23 +325,11 @@ def region_slots(indptr0, indices0, slot0, node_unk, local, region, cells):
     chunks = 16          # fixed: the lists come out in entry order on any thread count
     n_inner = np.zeros(chunks + 1, dtype=np.int64)
     n_couple = np.zeros(chunks + 1, dtype=np.int64)
-    for ch in prange(chunks):
-        ni = 0
-        nc = 0
-        for c in range(ch * m // chunks, (ch + 1) * m // chunks):
-            g = region[c]
-            for a in range(k):
-                ua = node_unk[cells[g, a]]
-                if ua < 0 or lmap[ua] < 0:
-                    continue
-                for b in range(k):
-                    s0 = slot0[g * kk + a * k + b]
-                    if s0 >= 0 and pos[s0] >= 0:
-                        ni += 1
-                    else:
-                        nc += 1
-        n_inner[ch + 1] = ni
-        n_couple[ch + 1] = nc
+    none = np.empty(0, dtype=np.int64)
+    for ch in prange(chunks):            # count each chunk's entries of either list
+        n_inner[ch + 1], n_couple[ch + 1] = _region_entries(
+            ch * m // chunks, (ch + 1) * m // chunks, region, cells, node_unk, lmap, slot0, pos, False,
+            0, 0, none, none, none, none, none)
     for ch in range(chunks):
         n_inner[ch + 1] += n_inner[ch]
         n_couple[ch + 1] += n_couple[ch]
@@ -321,26 +338,7 @@ def region_slots(indptr0, indices0, slot0, node_unk, local, region, cells):
     couple = np.empty(n_couple[chunks], dtype=np.int64)
     couple_row = np.empty(n_couple[chunks], dtype=np.int64)
     couple_col = np.empty(n_couple[chunks], dtype=np.int64)
-    for ch in prange(chunks):
-        ti = n_inner[ch]
-        tc = n_couple[ch]
-        for c in range(ch * m // chunks, (ch + 1) * m // chunks):
-            g = region[c]
-            for a in range(k):
-                ua = node_unk[cells[g, a]]
-                if ua < 0 or lmap[ua] < 0:
-                    continue
-                for b in range(k):
-                    e = c * kk + a * k + b
-                    s0 = slot0[g * kk + a * k + b]
-                    q = pos[s0] if s0 >= 0 else -1
-                    if q >= 0:
-                        inner[ti] = e
-                        slot[ti] = q
-                        ti += 1
-                    else:
-                        couple[tc] = e
-                        couple_row[tc] = lmap[ua]
-                        couple_col[tc] = cells[g, b]
-                        tc += 1
+    for ch in prange(chunks):            # and write them at the chunk's offsets
+        _region_entries(ch * m // chunks, (ch + 1) * m // chunks, region, cells, node_unk, lmap, slot0, pos, True,
+                        n_inner[ch], n_couple[ch], inner, slot, couple, couple_row, couple_col)
     return indptr, indices, inner, slot, couple, couple_row, couple_col
