@@ -173,13 +173,14 @@ def restiffened_values(points, cells, fallback, base_k, vol0, sign0, gamma):
     return out
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True)
 def unknown_pattern(node_ptr, node_adj, node_unk, unk_ptr, unk_nodes):
     """The CSR pattern of a P1 matrix on a block's unknowns: row u holds u and the unknowns of
     its nodes' neighbours, sorted.  node_ptr, node_adj : each node's neighbours (through an edge);
     node_unk : each node's unknown (-1: none); unk_ptr, unk_nodes : each unknown's nodes (its
     periodic copies).  Any two vertices of a simplex share an edge, so a pair is in it when some
-    cell holds both; built from the adjacency, in parallel."""
+    cell holds both; built from the adjacency, once per base mesh (sequential: the
+    wedge's 100 000 unknowns in a few milliseconds)."""
     n = unk_ptr.shape[0] - 1
     bound = np.zeros(n + 1, dtype=np.int64)
     for u in range(n):
@@ -190,7 +191,7 @@ def unknown_pattern(node_ptr, node_adj, node_unk, unk_ptr, unk_nodes):
         bound[u + 1] = bound[u] + s
     buf = np.empty(bound[n], dtype=np.int32)
     width = np.zeros(n + 1, dtype=np.int64)
-    for u in prange(n):
+    for u in range(n):
         base = bound[u]
         w = 0
         for t in range(unk_ptr[u], unk_ptr[u + 1]):
@@ -212,7 +213,7 @@ def unknown_pattern(node_ptr, node_adj, node_unk, unk_ptr, unk_nodes):
     for u in range(n):
         width[u + 1] += width[u]
     indices = np.empty(width[n], dtype=np.int32)
-    for u in prange(n):
+    for u in range(n):
         for v in range(width[u + 1] - width[u]):
             indices[width[u] + v] = buf[bound[u] + v]
     return width, indices
@@ -241,11 +242,11 @@ def cell_slots(indptr, indices, node_unk, cells):
                         lo = mid + 1
                     else:
                         hi = mid
-                slot[c * kk + a * k + b] = lo
+                slot[c * kk + a * k + b] = lo if hi >= indptr[ua] and indices[lo] == ub else -1
     return slot
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _region_entries(lo, hi, region, cells, node_unk, lmap, slot0, pos, fill, ti, tc, inner, slot, couple,
                     couple_row, couple_col):
     """region_slots' walk over the region's cells lo:hi: each entry of a local unknown's row goes
@@ -277,6 +278,34 @@ def _region_entries(lo, hi, region, cells, node_unk, lmap, slot0, pos, fill, ti,
 
 
 @njit(cache=True, parallel=True)
+def _region_lists(region, cells, node_unk, lmap, slot0, pos):
+    """region_slots' entry lists, in parallel: each chunk of the region's cells counted, then
+    written at its offset, so the lists come out in entry order on any thread count."""
+    m = region.shape[0]
+    chunks = 16
+    n_inner = np.empty(chunks + 1, dtype=np.int64)
+    n_couple = np.empty(chunks + 1, dtype=np.int64)
+    n_inner[0] = n_couple[0] = 0
+    none = np.empty(0, dtype=np.int64)
+    for ch in prange(chunks):
+        n_inner[ch + 1], n_couple[ch + 1] = _region_entries(
+            ch * m // chunks, (ch + 1) * m // chunks, region, cells, node_unk, lmap, slot0, pos, False,
+            0, 0, none, none, none, none, none)
+    for ch in range(chunks):
+        n_inner[ch + 1] += n_inner[ch]
+        n_couple[ch + 1] += n_couple[ch]
+    inner = np.empty(n_inner[chunks], dtype=np.int64)
+    slot = np.empty(n_inner[chunks], dtype=np.int64)
+    couple = np.empty(n_couple[chunks], dtype=np.int64)
+    couple_row = np.empty(n_couple[chunks], dtype=np.int64)
+    couple_col = np.empty(n_couple[chunks], dtype=np.int64)
+    for ch in prange(chunks):
+        _region_entries(ch * m // chunks, (ch + 1) * m // chunks, region, cells, node_unk, lmap, slot0, pos, True,
+                        n_inner[ch], n_couple[ch], inner, slot, couple, couple_row, couple_col)
+    return inner, slot, couple, couple_row, couple_col
+
+
+@njit(cache=True)
 def region_slots(indptr0, indices0, slot0, node_unk, local, region, cells):
     """The pattern of the element matrices of a region's cells on its local unknowns, where each
     entry goes in it, and the region's coupling entries, restricted from the pattern of every cell
@@ -293,14 +322,17 @@ def region_slots(indptr0, indices0, slot0, node_unk, local, region, cells):
     unknown's row whose column b is not a local unknown, ascending: the entry, its local row, the
     node cells[region[cell], b]).  Ascending, so the bincounts over them sum in the order they
     did.  The 536 000-tetrahedron wedge's region (420 000 cells): a design's pattern built from
-    its cells by a sequential bucketing, and numpy's coupling arrays, took 0.10 s."""
+    its cells by a sequential bucketing, and numpy's coupling arrays, took 0.10 s.  The local
+    pattern is restricted sequentially, the region's entries walked in parallel (_region_lists)."""
     nb = indptr0.shape[0] - 1
     nl = local.shape[0]
-    lmap = np.full(nb, -1, dtype=np.int64)
+    lmap = np.empty(nb, dtype=np.int64)
+    for u in range(nb):
+        lmap[u] = -1
     for r in range(nl):
         lmap[local[r]] = r
     width = np.zeros(nl + 1, dtype=np.int64)
-    for r in prange(nl):
+    for r in range(nl):
         w = 0
         for p in range(indptr0[local[r]], indptr0[local[r] + 1]):
             if lmap[indices0[p]] >= 0:
@@ -311,9 +343,9 @@ def region_slots(indptr0, indices0, slot0, node_unk, local, region, cells):
     indptr = width
     indices = np.empty(indptr[nl], dtype=np.int32)
     pos = np.empty(indices0.shape[0], dtype=np.int32)    # a base entry's place in the local pattern
-    for p in prange(indices0.shape[0]):
+    for p in range(indices0.shape[0]):
         pos[p] = -1
-    for r in prange(nl):
+    for r in range(nl):
         q = indptr[r]
         for p in range(indptr0[local[r]], indptr0[local[r] + 1]):
             j = lmap[indices0[p]]
@@ -321,24 +353,5 @@ def region_slots(indptr0, indices0, slot0, node_unk, local, region, cells):
                 indices[q] = j
                 pos[p] = q
                 q += 1
-    m = region.shape[0]
-    chunks = 16          # fixed: the lists come out in entry order on any thread count
-    n_inner = np.zeros(chunks + 1, dtype=np.int64)
-    n_couple = np.zeros(chunks + 1, dtype=np.int64)
-    none = np.empty(0, dtype=np.int64)
-    for ch in prange(chunks):            # count each chunk's entries of either list
-        n_inner[ch + 1], n_couple[ch + 1] = _region_entries(
-            ch * m // chunks, (ch + 1) * m // chunks, region, cells, node_unk, lmap, slot0, pos, False,
-            0, 0, none, none, none, none, none)
-    for ch in range(chunks):
-        n_inner[ch + 1] += n_inner[ch]
-        n_couple[ch + 1] += n_couple[ch]
-    inner = np.empty(n_inner[chunks], dtype=np.int64)
-    slot = np.empty(n_inner[chunks], dtype=np.int64)
-    couple = np.empty(n_couple[chunks], dtype=np.int64)
-    couple_row = np.empty(n_couple[chunks], dtype=np.int64)
-    couple_col = np.empty(n_couple[chunks], dtype=np.int64)
-    for ch in prange(chunks):            # and write them at the chunk's offsets
-        _region_entries(ch * m // chunks, (ch + 1) * m // chunks, region, cells, node_unk, lmap, slot0, pos, True,
-                        n_inner[ch], n_couple[ch], inner, slot, couple, couple_row, couple_col)
+    inner, slot, couple, couple_row, couple_col = _region_lists(region, cells, node_unk, lmap, slot0, pos)
     return indptr, indices, inner, slot, couple, couple_row, couple_col
