@@ -1,4 +1,4 @@
-"""Shared fixtures: the real meshes in ../shared/meshes (never written to) and small made-up ones."""
+"""Fixtures: the real meshes in tests/data (read only; provenance in tests/data/README.md) and small made-up ones."""
 from __future__ import annotations
 
 from pathlib import Path
@@ -6,22 +6,20 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-SHARED = Path(__file__).resolve().parents[1].parent / "shared" / "meshes"
-NACA = SHARED / "naca0012_inv.su2"
-ELBOW = SHARED / "elbow2.mesh"
+DATA = Path(__file__).resolve().parent / "data"
+NACA = DATA / "naca0012_inv.su2"
+ELBOW = DATA / "elbow2.mesh"
 
 
 @pytest.fixture(scope="session")
 def naca_mesh():
     from warp_opt.io import read_mesh
-    if not NACA.exists():
-        pytest.skip(f"{NACA} not present")
     return read_mesh(NACA)
 
 
 def structured_square(n: int = 8, jitter: float = 0.0, seed: int = 0):
     """A unit square of 2 n^2 triangles (groups: bottom, right, top, left), optionally jittered."""
-    from warp_opt.mesh import BoundaryGroup, Mesh
+    from warp_opt.mesh.model import BoundaryGroup, Mesh
     xs = np.linspace(0.0, 1.0, n + 1)
     X, Y = np.meshgrid(xs, xs, indexing="ij")
     pts = np.c_[X.ravel(), Y.ravel()]
@@ -43,7 +41,7 @@ def structured_square(n: int = 8, jitter: float = 0.0, seed: int = 0):
 
 def structured_cube(n: int = 4):
     """A unit cube of 6 n^3 tetrahedra (Kuhn subdivision), one group 'boundary'."""
-    from warp_opt.mesh import Mesh
+    from warp_opt.mesh.model import Mesh
     xs = np.linspace(0.0, 1.0, n + 1)
     X, Y, Z = np.meshgrid(xs, xs, xs, indexing="ij")
     pts = np.c_[X.ravel(), Y.ravel(), Z.ravel()]

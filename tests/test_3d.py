@@ -8,12 +8,12 @@ import pytest
 
 from conftest import ELBOW
 from warp_opt.cases import build_case, load_case
+from warp_opt.cases.run import run_case
 from warp_opt.cli import main
 from warp_opt.io import read_mesh
+from warp_opt.mesh.quality import mean_ratio
 from warp_opt.morph import Morpher
 from warp_opt.morph.driver import PAPER_LITERAL
-from warp_opt.quality import mean_ratio
-from warp_opt.runner import run_case
 
 CASES = Path(__file__).resolve().parents[1] / "cases"
 
@@ -26,6 +26,7 @@ def coarse(name, size, **edits):
     return case
 
 
+@pytest.mark.slow
 def test_paper_scheme_needs_the_eq8_check_in_3d():
     """Paper section 5: without the check some tetrahedra stay inverted; with it none do."""
     built = build_case(coarse("duct3d", 1.2))
@@ -69,7 +70,7 @@ def test_wedge_free_periodic_faces_stay_periodic():
     built = build_case(coarse("wedge3d", 1.2, case={"mode": "free-periodic"}))
     # the case object was edited after loading: rebuild its treatment for the mode
     from warp_opt.cases import with_boundary_table
-    from warp_opt.modes import treatment_for_mode
+    from warp_opt.mesh.modes import treatment_for_mode
     built.case.mode = "free-periodic"
     treatment = with_boundary_table(built.case, treatment_for_mode(built.mesh, "free-periodic"))
     r = Morpher(built.mesh, treatment).morph(built.motion)
@@ -136,8 +137,8 @@ def test_duct_morph_equivariant_under_rotation_about_its_axis_and_scaling():
     """The predictor's conjugate gradients mix the y and z components only through rotation-invariant
     inner products, and AMG, weights and smoother see the same geometry: rotating the duct (and its
     motion) about its axis and scaling it rotates and scales the result."""
-    from warp_opt.mesh import Mesh
     from warp_opt import BoundaryMotion, Displace
+    from warp_opt.mesh.model import Mesh
     built = build_case(coarse("duct3d", 1.2))
     length = built.case.table("duct")["length"]
     motion = _duct_motion(built.mesh, length, 1.8, 0.3)
@@ -157,7 +158,7 @@ def test_a_3d_design_mesh_does_not_depend_on_the_design_morphed_before_it(name):
     """Sweeps, parallel workers and resumed runs morph designs in different orders: the mesh of a
     design must be the same whichever came before (bit for bit).  The conjugate gradients stop
     at a loose tolerance, so a warm start from the previous design's solution would break this."""
-    from warp_opt import BoundaryMotion, Displace, Translate
+    from warp_opt import BoundaryMotion, Translate
     built = build_case(coarse(name, 1.0 if name == "duct3d" else 0.6))
     if name == "duct3d":
         length = built.case.table("duct")["length"]
@@ -179,8 +180,8 @@ def test_duct_turned_so_its_end_planes_are_oblique_morphs_through_the_coupled_pr
     coordinate planes: the predictor solves one vector system (the coupled path), here with
     re-stiffened increments forced.  The morph must stay valid, keep the sliding nodes on their
     planes, and give the same mesh quality as the unturned duct (the scalar path)."""
-    from warp_opt.mesh import Mesh
     from warp_opt import BoundaryMotion, Displace
+    from warp_opt.mesh.model import Mesh
     built = build_case(coarse("duct3d", 1.2))
     length = built.case.table("duct")["length"]
     motion = _duct_motion(built.mesh, length, 1.8, 0.3)

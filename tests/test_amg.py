@@ -4,7 +4,7 @@ import numba
 import numpy as np
 import scipy.sparse as sp
 
-from warp_opt.morph import amg
+from warp_opt.linalg import amg
 
 
 def _laplacian_3d(n: int, seed: int = 0) -> sp.csr_matrix:
@@ -140,13 +140,13 @@ def test_aggregation_is_pyamgs_standard_aggregation_in_any_visiting_order():
     rows, cols = agg_ref.nonzero()
     ref[rows] = cols
     A.sort_indices()
-    own, n = amg._aggregate(A.indptr, A.indices, np.arange(A.shape[0]))
+    own, n = amg.aggregate_in_order(A.indptr, A.indices, np.arange(A.shape[0]))
     assert n == agg_ref.shape[1] and np.array_equal(own, ref)
     perm = np.random.default_rng(6).permutation(A.shape[0])      # new row k is old row perm[k]
     rank = np.argsort(perm)
     B = A[perm][:, perm].tocsr()
     B.sort_indices()
-    relabelled, n2 = amg._aggregate(B.indptr, B.indices, rank)
+    relabelled, n2 = amg.aggregate_in_order(B.indptr, B.indices, rank)
     assert n2 == n and np.array_equal(relabelled, own[perm])
     assert pyamg is not None
 

@@ -7,7 +7,7 @@ import sys
 import numpy as np
 import pytest
 
-from warp_opt.bench import _fit, measure_one
+from warp_opt.bench import fit_exponent, measure_one
 
 ROW_KEYS = {"kind", "size", "nodes", "cells", "gmsh_seconds", "morph_seconds", "setup_seconds", "reuse_seconds",
             "reuse_valid", "jit_seconds", "iterations", "valid", "quality", "initial_quality", "laplace_seconds",
@@ -18,9 +18,9 @@ ROW_KEYS = {"kind", "size", "nodes", "cells", "gmsh_seconds", "morph_seconds", "
 def test_fitted_exponent_recovers_a_power_law():
     cells = [1e4, 4e4, 1.6e5, 6.4e5]
     rows = [{"cells": n, "morph_seconds": 2e-6 * n ** 1.1, "reuse_seconds": 3e-7 * n ** 1.02} for n in cells]
-    assert _fit(rows) == pytest.approx(1.1, abs=1e-12)
-    assert _fit(rows, "reuse_seconds") == pytest.approx(1.02, abs=1e-12)
-    assert _fit(rows[:1]) is None
+    assert fit_exponent(rows) == pytest.approx(1.1, abs=1e-12)
+    assert fit_exponent(rows, "reuse_seconds") == pytest.approx(1.02, abs=1e-12)
+    assert fit_exponent(rows[:1]) is None
 
 
 def test_one_3d_measurement_is_consistent_and_has_the_delaunay_reference():
@@ -37,6 +37,7 @@ def test_one_3d_measurement_is_consistent_and_has_the_delaunay_reference():
     assert 0.0 < r["quality"]["min"] <= r["quality"]["mean"] <= 1.0
 
 
+@pytest.mark.slow
 def test_quick_benchmark_cli_json():
     proc = subprocess.run([sys.executable, "-c", "import sys; from warp_opt.cli import main; sys.exit(main())",
                            "bench", "--quick", "--json"], capture_output=True, text=True, timeout=600)

@@ -6,11 +6,11 @@ import numpy as np
 import pytest
 
 from warp_opt.cases import build_case, load_case
+from warp_opt.cases.run import run_case
 from warp_opt.cli import main
 from warp_opt.io import read_mesh
+from warp_opt.mesh.quality import mean_ratio
 from warp_opt.morph import Morpher
-from warp_opt.quality import mean_ratio
-from warp_opt.runner import run_case
 
 CASES = Path(__file__).resolve().parents[1] / "cases"
 PAPER_RATIO = {"paper_fixed": 0.887, "paper_free_periodic": 0.918, "paper_free_all": 0.993, "paper_thick": 0.484}

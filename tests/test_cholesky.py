@@ -4,16 +4,16 @@ well below a banded ordering's."""
 import numba
 import numpy as np
 import pytest
-from hypothesis import given, settings
-from hypothesis import strategies as st
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from scipy.sparse.csgraph import reverse_cuthill_mckee
 
 from conftest import structured_square
-from warp_opt.morph import cholesky
-from warp_opt.morph.cholesky import Cholesky, NotPositiveDefinite
-from warp_opt.morph.ordering import nested_dissection
+from warp_opt.linalg import cholesky
+from warp_opt.linalg.cholesky import Cholesky, NotPositiveDefinite
+from warp_opt.linalg.ordering import nested_dissection
 
 
 def _laplacian(mesh, seed=0):
@@ -51,6 +51,7 @@ def test_solves_a_real_mesh_laplacian(naca_system):
     assert Cholesky(a, xy).solve(b[:, 0]).shape == (a.shape[0],)
 
 
+@pytest.mark.slow
 def test_ordering_is_a_permutation_with_little_fill(naca_system):
     a, xy = naca_system
     order = nested_dissection(a.indptr, a.indices, xy)
@@ -125,6 +126,7 @@ def test_small_and_odd_systems(n):
         np.testing.assert_allclose(a @ x, b, rtol=1e-10, atol=1e-10)
 
 
+@pytest.mark.slow
 def test_the_row_store_grows(naca_system):
     """The analysis reserves 16 rows per unknown for the supernodes' row structures and doubles
     the store when they need more: from a store of one entry, the same structure."""
@@ -174,7 +176,8 @@ def test_random_delaunay_meshes(n, seed, aspect, clustered):
     """Random point clouds (clustered ones with near-duplicate points, stretched ones), their
     Delaunay triangulations' Laplacians: a valid ordering and an exact solve."""
     from scipy.spatial import Delaunay
-    from warp_opt.mesh import Mesh
+
+    from warp_opt.mesh.model import Mesh
     rng = np.random.default_rng(seed)
     xy = rng.random((n, 2))
     if clustered:

@@ -9,7 +9,7 @@ import pytest
 from conftest import NACA, structured_square
 from warp_opt.cli import main
 from warp_opt.io import read_mesh, write_mesh
-from warp_opt.quality import mean_ratio
+from warp_opt.mesh.quality import mean_ratio
 
 
 def run(capsys, *argv):

@@ -10,8 +10,8 @@ import time
 from pathlib import Path
 
 import pytest
-
 from test_problem import write_case
+
 from warp_opt.cli import main
 
 distributed = pytest.importorskip("distributed")
@@ -81,6 +81,7 @@ def _rows(db):
         con.close()
 
 
+@pytest.mark.slow
 def test_sweep_through_a_dask_cluster_matches_in_process(capsys, tmp_path, cluster):
     case = write_case(tmp_path, name="daskcase")
     code, out, err = run(capsys, "sweep", case, "--samples", 24, "--seed", 3, "--scheduler", cluster.address,
@@ -105,6 +106,7 @@ def test_optimize_through_a_dask_cluster(capsys, tmp_path, cluster):
     assert json.loads(out)["F"] == json.loads(out2)["F"] and json.loads(out)["evaluations"] == 12
 
 
+@pytest.mark.slow
 def test_local_workers(capsys, tmp_path):
     case = write_case(tmp_path, name="localcluster")
     code, out, err = run(capsys, "sweep", case, "--samples", 8, "--workers", 2, "--out", tmp_path / "s", "--json")
@@ -113,6 +115,7 @@ def test_local_workers(capsys, tmp_path):
     assert s["workers"] == 2 and s["samples"] == 8 and s["failed"] == 0
 
 
+@pytest.mark.slow
 def test_bad_scheduler_address(capsys, tmp_path):
     case = write_case(tmp_path, name="nowhere")
     code, out, err = run(capsys, "sweep", case, "--samples", 2, "--scheduler", f"tcp://127.0.0.1:{_free_port()}",
@@ -120,6 +123,7 @@ def test_bad_scheduler_address(capsys, tmp_path):
     assert code == 2 and "cannot connect to the Dask scheduler" in err
 
 
+@pytest.mark.slow
 def test_a_worker_killed_mid_sweep_loses_nothing(tmp_path):
     c = Cluster(2)
     try:

@@ -8,8 +8,7 @@ import pytest
 
 from conftest import structured_square
 from warp_opt.errors import InputError
-from warp_opt.evaluate import EvaluationError, get_evaluator
-from warp_opt.evaluate import stub
+from warp_opt.evaluate import EvaluationError, get_evaluator, stub
 from warp_opt.geometry import BladeParams, blade_contour
 
 

@@ -15,8 +15,8 @@ from warp_opt.errors import GeometryError, InputError
 from warp_opt.geometry import (
     DCA_PARAMETERS,
     PARAMETERS,
-    DCAParams,
     BladeParams,
+    DCAParams,
     GapProfile,
     arc_length,
     assemble_geometry,

@@ -6,10 +6,9 @@ import meshio
 import numpy as np
 import pytest
 
+from conftest import ELBOW, NACA
 from warp_opt import InputError, Mesh, TangledMeshError
 from warp_opt.io import FORMATS, read_mesh, write_mesh
-
-SHARED = "/work/shared/meshes"
 
 # A unit square of two triangles; node tags are sparse and out of order on purpose.
 SQUARE_41 = """$MeshFormat
@@ -276,7 +275,7 @@ def test_msh_rotational_periodicity_is_refused(periodic_square, tmp_path):
 
 # -- SU2 -------------------------------------------------------------------------------
 def test_su2_naca_read_and_round_trip(tmp_path):
-    mesh = read_mesh(f"{SHARED}/naca0012_inv.su2")
+    mesh = read_mesh(NACA)
     assert (mesh.dim, mesh.n_nodes, mesh.n_cells) == (2, 5233, 10216)
     assert list(mesh.groups) == ["airfoil", "farfield"]
     assert len(mesh.groups["airfoil"].facets) == 200 and len(mesh.groups["farfield"].facets) == 50
@@ -298,14 +297,14 @@ def test_su2_optional_indices_comments_and_npoin_pair(tmp_path):
 
 
 def test_su2_3d_round_trip(tmp_path):
-    mesh = read_mesh(f"{SHARED}/elbow2.mesh")
+    mesh = read_mesh(ELBOW)
     write_mesh(tmp_path / "elbow.su2", mesh)
     _assert_same(mesh, read_mesh(tmp_path / "elbow.su2"))
 
 
 # -- VTU and the meshio path --------------------------------------------------------------
 def test_vtu_with_point_and_cell_data(tmp_path):
-    mesh = read_mesh(f"{SHARED}/naca0012_inv.su2")
+    mesh = read_mesh(NACA)
     disp = np.random.default_rng(0).normal(size=(mesh.n_nodes, 2))
     quality = np.linspace(0, 1, mesh.n_cells)
     out = tmp_path / "naca.vtu"
@@ -319,7 +318,7 @@ def test_vtu_with_point_and_cell_data(tmp_path):
 
 
 def test_elbow_medit_is_read_and_oriented():
-    mesh = read_mesh(f"{SHARED}/elbow2.mesh")
+    mesh = read_mesh(ELBOW)
     assert (mesh.dim, mesh.n_nodes, mesh.n_cells) == (3, 1823, 8161)
     assert np.all(mesh.volumes() > 0)
     assert list(mesh.groups) == ["boundary"] and len(mesh.groups["boundary"].facets) == 1678

@@ -1,10 +1,18 @@
 """The smoothers' star frame (morph/kernels.py) against the cell-by-cell formulas it replaces."""
 import numpy as np
 import pytest
-from hypothesis import given, settings, strategies as st
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
-from warp_opt.morph.kernels import (cell_quality, cell_quality3, cell_volume, frame_check, frame_quality,
-                                    mean_ratio_of, star_frame)
+from warp_opt.morph.kernels import (
+    cell_quality,
+    cell_quality3,
+    cell_volume,
+    frame_check,
+    frame_quality,
+    mean_ratio_of,
+    star_frame,
+)
 from warp_opt.morph.units import EVEN
 
 
@@ -33,6 +41,7 @@ def _star(rng, d, n_cells, scale):
 @settings(max_examples=60, deadline=None)
 @given(seed=st.integers(0, 2**32 - 1), d=st.sampled_from([2, 3]), n=st.integers(1, 30),
        log_scale=st.floats(-6, 3))
+@pytest.mark.slow
 def test_frame_matches_direct_volumes_and_qualities(seed, d, n, log_scale):
     """Volumes, the sum of squared edge lengths and the qualities of every trial move, read from
     the frame (affine volume, expanded edge sums), equal the cell-by-cell evaluation."""

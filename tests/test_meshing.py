@@ -5,8 +5,14 @@ import pytest
 gmsh = pytest.importorskip("gmsh")
 
 from warp_opt.errors import GeometryError, InputError  # noqa: E402
-from warp_opt.meshing import (camber_from_contour, duct_mesh, duct_radius,  # noqa: E402
-                              passage_mesh, wedge_cascade_mesh, wedge_profile)
+from warp_opt.meshing import (
+    camber_from_contour,
+    duct_mesh,
+    duct_radius,
+    passage_mesh,
+    wedge_cascade_mesh,
+    wedge_profile,
+)
 
 PITCH = 0.7
 
@@ -184,7 +190,7 @@ def test_bad_contours_raise():
         passage_mesh(c, PITCH, x_inlet=-1, x_outlet=2, options={"Mesh.NoSuchOption": 1})
 
 
-def test_reentrant_inside_a_callers_gmsh_session():
+def test_reentrant_inside_a_callers_running_gmsh():
     assert not gmsh.isInitialized()
     gmsh.initialize(readConfigFiles=False, interruptible=False)
     try:

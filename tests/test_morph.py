@@ -4,9 +4,9 @@ import pytest
 
 from conftest import structured_square
 from warp_opt import BoundaryMotion, Displace, Mesh, Morpher, Rotate, Translate
-from warp_opt.mesh import signed_volumes
+from warp_opt.mesh.model import signed_volumes
+from warp_opt.mesh.quality import mean_ratio
 from warp_opt.morph.driver import PAPER_LITERAL
-from warp_opt.quality import mean_ratio
 
 
 def star_mesh(vertices):
@@ -100,8 +100,8 @@ def test_equivariance_under_similarity(naca_mesh, monkeypatch, supernodal):
     """Also with the supernodal Cholesky (used from 10 000 unknowns), whose nested dissection
     cuts a rotated mesh along other lines: a different ordering, the same mesh to rounding."""
     if supernodal:
-        from warp_opt.morph.predictor import _Factor
-        monkeypatch.setattr(_Factor, "SUPERNODAL_FROM", 1)
+        from warp_opt.linalg.factor import Factor
+        monkeypatch.setattr(Factor, "SUPERNODAL_FROM", 1)
     air, d = _rotation_displacement(naca_mesh, -15.0)
     base = Morpher(naca_mesh).morph(BoundaryMotion([Displace(air, d)])).mesh.points
     th, s, t = 0.7, 3.7, np.array([5.0, -2.0])
@@ -173,8 +173,8 @@ def test_plain_laplacian_and_no_predictor_are_worse(naca_mesh):
 
 def test_repair_raises_the_last_cells_above_the_threshold():
     """A valid mesh with one sliver below min_quality: the repair lifts it without inverting anything."""
+    from warp_opt.mesh.quality import mean_ratio
     from warp_opt.morph.repair import repair
-    from warp_opt.quality import mean_ratio
     mesh = structured_square(8)
     x = mesh.points.copy()
     # node 40 (0.5, 0.5) pushed almost onto the edge between nodes 30 and 39 (y = 0.375)

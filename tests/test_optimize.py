@@ -11,11 +11,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
 from test_problem import write_case
+
 from warp_opt.cli import main
 from warp_opt.io import read_mesh
-from warp_opt.quality import mean_ratio
+from warp_opt.mesh.quality import mean_ratio
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -136,6 +136,7 @@ def _kill_at(cmd, run_dir: Path, rows: int, delay: float) -> bool:
     return True
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("seed", [3, 11, 27])
 def test_kill_and_resume_is_bit_for_bit(case, tmp_path, seed):
     pop, gen = 8, 4

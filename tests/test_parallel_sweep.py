@@ -5,9 +5,9 @@ import pytest
 
 from conftest import structured_square
 from warp_opt import BoundaryMotion, Morpher, Rotate
-from warp_opt.morph import constrained
+from warp_opt.linalg.colour import colour_units
 from warp_opt.morph.kernels import count_inverted
-from warp_opt.morph.colour import colour_units
+from warp_opt.morph.smoothers import constrained
 from warp_opt.morph.units import build_units, unit_map
 
 
@@ -185,7 +185,7 @@ def test_units_built_in_the_sweep_order_are_the_same_units_relabelled(kind, naca
     rows = units.us_verts
     owner = np.repeat(np.arange(units.n_units), np.diff(units.us_ptr))
     assert np.all(units.node_unit[rows[:, 0]] == owner)
-    from warp_opt.mesh import signed_volumes
+    from warp_opt.mesh.model import signed_volumes
     k = np.array([cell_of[tuple(sorted(r))] for r in rows.tolist()])
     np.testing.assert_allclose(signed_volumes(mesh.points, rows.astype(np.int64)), vol[k], rtol=1e-12, atol=0)
     # each colour's units contiguous in the new numbering
@@ -200,7 +200,7 @@ def test_the_sweep_layout_changes_no_bit(periodic, naca_mesh):
     on the mesh's numbering, bit for bit, sweep after sweep."""
     if periodic:
         mesh, node_unit, basis = _periodic_square(10)
-        from warp_opt.boundary import Treatment
+        from warp_opt.mesh.boundary import Treatment
 
         class Fixed(Treatment):
             def build(self, mesh_, driven):

@@ -10,14 +10,9 @@ import pytest
 from warp_opt.errors import InputError
 from warp_opt.evaluate import EvaluationError, get_evaluator
 from warp_opt.evaluate.potential import PotentialEvaluator
-from warp_opt.evaluate.potential_solver import (
-    SolverError,
-    blade_loop,
-    flat_plate_cascade,
-    passage_setup,
-    solve_passage,
-)
-from warp_opt.mesh import Mesh
+from warp_opt.evaluate.potential_solver import SolverError, blade_loop, passage_setup, solve_passage
+from warp_opt.evaluate.reference import flat_plate_cascade
+from warp_opt.mesh.model import Mesh
 
 # the isolated closed-TE NACA 0012 at 5 deg, inviscid (docs/scripts/potential_panel.py:
 # Hess-Smith panels, 100 .. 1600 panels, Richardson-extrapolated)
@@ -36,7 +31,7 @@ def naca00(t: float, n: int, stagger: float = 0.0) -> np.ndarray:
 
 
 def cascade_mesh(contour, pitch, distance=1.5, size=1.0):
-    from warp_opt.meshing import passage_mesh
+    from warp_opt.meshing.passage import passage_mesh
     x0 = contour[:, 0].min() - distance * pitch
     x1 = contour[:, 0].max() + distance * pitch
     return passage_mesh(contour, pitch, x_inlet=x0, x_outlet=x1, periodic_shape="straight", size_factor=size)
@@ -126,7 +121,7 @@ def test_blade_loop_order_and_trailing_edge(naca_cascade):
     loop, i_te = blade_loop(naca_cascade)
     assert loop[0] == 0 and loop[i_te] == 80 and len(loop) == 160
     # renumbered nodes (no contour-order contract): the farthest pair, TE downstream
-    from warp_opt.mesh import BoundaryGroup, PeriodicPair
+    from warp_opt.mesh.model import BoundaryGroup, PeriodicPair
     m = naca_cascade
     order = np.random.default_rng(1).permutation(m.n_nodes)      # new node j is old node order[j]
     new = np.argsort(order)

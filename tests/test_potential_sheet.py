@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from warp_opt.evaluate.potential_solver import flat_plate_cascade
+from warp_opt.evaluate.reference import flat_plate_cascade
 
 _SCRIPT = Path(__file__).resolve().parents[1] / "docs" / "scripts" / "potential_vortex_sheet.py"
 _spec = importlib.util.spec_from_file_location("potential_vortex_sheet", _SCRIPT)

@@ -7,10 +7,11 @@ import scipy.sparse.linalg as spla
 
 from conftest import structured_cube, structured_square
 from warp_opt import BoundaryMotion, Morpher, Rotate, Translate
-from warp_opt.morph import cholesky, fem, predictor
+from warp_opt.linalg import cholesky
+from warp_opt.linalg.factor import Factor
+from warp_opt.mesh.quality import mean_ratio
+from warp_opt.morph import fem, predictor
 from warp_opt.morph.kernels import qualities
-from warp_opt.morph.predictor import _Factor
-from warp_opt.quality import mean_ratio
 
 
 def _gradients(points, cells, fallback=None):
@@ -182,14 +183,14 @@ def test_region_predictor_stays_close_to_the_global_one(naca_mesh):
 @pytest.mark.parametrize("supernodal", [False, True])
 def test_factor_solves_and_refactors_with_the_same_pattern(monkeypatch, supernodal):
     if supernodal:                # the supernodal Cholesky, used from 10 000 unknowns
-        monkeypatch.setattr(_Factor, "SUPERNODAL_FROM", 1)
+        monkeypatch.setattr(Factor, "SUPERNODAL_FROM", 1)
     mesh = structured_square(10, jitter=0.2)
     _, pred, _ = _predictor(mesh, BoundaryMotion([Rotate(mesh.group("top").nodes, 5.0, np.array([0.5, 0.5]))]))
     block = pred.blocks[0]
     a, xy = block.a0, block.coords(block.p)
     points = lambda: xy                            # noqa: E731
     b = np.random.default_rng(1).random((a.shape[0], 2))
-    f = _Factor(a, points)
+    f = Factor(a, points)
     assert isinstance(f._f, cholesky.Cholesky) == supernodal
     np.testing.assert_allclose(f.solve(b), spla.spsolve(a.tocsc(), b), rtol=1e-10, atol=1e-12)
     np.testing.assert_allclose(f.solve(b[:, 0]), spla.spsolve(a.tocsc(), b[:, 0]), rtol=1e-10, atol=1e-12)
@@ -201,7 +202,7 @@ def test_factor_solves_and_refactors_with_the_same_pattern(monkeypatch, supernod
     assert f._f is chol
     np.testing.assert_allclose(a2 @ f.solve(b), b, rtol=1e-10, atol=1e-10)
     # and is the same bit for bit as a fresh factorisation's
-    np.testing.assert_array_equal(f.solve(b), _Factor(a2, points).solve(b))
+    np.testing.assert_array_equal(f.solve(b), Factor(a2, points).solve(b))
 
 
 def _signatures(mods) -> dict:
@@ -212,15 +213,17 @@ def _signatures(mods) -> dict:
 
 
 def test_warm_up_leaves_nothing_to_compile_in_a_morph(naca_mesh, monkeypatch):
-    from warp_opt.morph import colour, constrained, kernels, laplace, ordering, repair, smart, warm_up
+    from warp_opt.linalg import colour, ordering
+    from warp_opt.morph import kernels, repair, warm_up
+    from warp_opt.morph.smoothers import constrained, laplace, smart
     warm_up(2, large=True)
     mods = (kernels, fem, constrained, laplace, smart, repair, colour, cholesky, ordering)
     before = _signatures(mods)
     air = naca_mesh.group("airfoil").nodes
     # a mild motion (the linear predictor only) and one that is re-stiffened in a region, with
     # each factorisation (the supernodal one runs from 10 000 unknowns: here on every matrix)
-    for supernodal_from in (_Factor.SUPERNODAL_FROM, 1):
-        monkeypatch.setattr(_Factor, "SUPERNODAL_FROM", supernodal_from)
+    for supernodal_from in (Factor.SUPERNODAL_FROM, 1):
+        monkeypatch.setattr(Factor, "SUPERNODAL_FROM", supernodal_from)
         for motion in (BoundaryMotion([Rotate(air, 10.0, np.array([0.25, 0.0]))]), _naca_motion(naca_mesh)):
             m = Morpher(naca_mesh)
             assert m.morph(motion).valid
@@ -234,8 +237,11 @@ def test_warm_up_leaves_nothing_to_compile_in_a_3d_morph():
     levels (the warm-up morph's have one): the colouring of a level compiled inside the first
     morph once (0.14 s of the 25 000-tetrahedron wedge's first design)."""
     from pathlib import Path
+
     from warp_opt.cases import build_case, load_case
-    from warp_opt.morph import amg, colour, constrained, kernels, units, warm_up
+    from warp_opt.linalg import amg, colour
+    from warp_opt.morph import kernels, units, warm_up
+    from warp_opt.morph.smoothers import constrained
     warm_up(3)
     mods = (kernels, fem, constrained, colour, amg, units, predictor)
     before = _signatures(mods)
@@ -285,7 +291,7 @@ def test_region_slots_equal_numpy_unique_of_the_regions_entries(naca_mesh, mesh_
     # pattern, the slots and the coupling entries against numpy on the region's own cells
     mesh = naca_mesh if mesh_name == "naca" else structured_cube(5)
     rng = np.random.default_rng(5)
-    n_nodes, (m, k) = mesh.n_nodes, mesh.cells.shape
+    n_nodes, k = mesh.n_nodes, mesh.cells.shape[1]
     node_unk = np.full(n_nodes, -1, dtype=np.int64)
     chosen = rng.permutation(n_nodes)[: int(0.8 * n_nodes)]
     node_unk[chosen] = rng.permutation(len(chosen))

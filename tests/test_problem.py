@@ -12,8 +12,8 @@ from warp_opt.cases import load_case
 from warp_opt.errors import InputError
 from warp_opt.geometry import BladeParams, blade_contour, neighbour_gap
 from warp_opt.io import read_mesh, write_mesh
-from warp_opt.problem import ERROR, EVALUATION, GEOMETRY, MESH, OK, PENALTY, STATUSES
-from warp_opt.quality import mean_ratio
+from warp_opt.mesh.quality import mean_ratio
+from warp_opt.optimize.spec import ERROR, EVALUATION, GEOMETRY, MESH, OK, PENALTY, STATUSES
 
 ROOT = Path(__file__).resolve().parents[1]
 DEFAULT_CASE = ROOT / "cases" / "compressor_cascade.toml"
@@ -254,7 +254,7 @@ def test_failures_anywhere_are_recorded_not_raised(problem, monkeypatch):
     assert rec["status"] == ERROR and "ZeroDivisionError: boom" in rec["reason"] and "evaluation" in rec["reason"]
     assert rec["F"] == [PENALTY, PENALTY] and min(rec["G"][2:]) > 0 and rec["G"][1] <= 0   # the mesh was fine
 
-    from warp_opt.evaluate import EvaluationError, Evaluation
+    from warp_opt.evaluate import Evaluation, EvaluationError
 
     def refusing(*a, **k):
         raise EvaluationError("solver diverged")
@@ -285,17 +285,16 @@ def test_record_and_timings(problem):
 
 # -- caching and pickling -------------------------------------------------------------------------
 def test_morpher_built_once_and_reused(tmp_path, monkeypatch):
-    import warp_opt.morph as morph_pkg
-    from warp_opt import problem as problem_module
+    from warp_opt.optimize import context as context_module
     built = []
-    real = morph_pkg.Morpher
+    real = context_module.Morpher
 
     class Counting(real):
         def __init__(self, *a, **k):
             built.append(1)
             super().__init__(*a, **k)
-    monkeypatch.setattr(morph_pkg, "Morpher", Counting)
-    monkeypatch.setattr(problem_module, "_CONTEXTS", type(problem_module._CONTEXTS)())
+    monkeypatch.setattr(context_module, "Morpher", Counting)
+    monkeypatch.setattr(context_module, "_CONTEXTS", type(context_module._CONTEXTS)())
     p = CascadeProblem(write_case(tmp_path, name="once"))
     assert built == []                                   # lazily: nothing built yet
     X = np.array([x_of(p), x_of(p, stagger=30.0), x_of(p, max_thickness=0.3)])

@@ -1,9 +1,10 @@
 """Mean-ratio quality: the paper's eqs. (5)-(7) and (9)-(11) and their invariances."""
 import numpy as np
 import pytest
-from hypothesis import given, settings, strategies as st
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
-from warp_opt.quality import histogram, mean_ratio, mean_ratio_literal, quality_stats
+from warp_opt.mesh.quality import histogram, mean_ratio, mean_ratio_literal, quality_stats
 
 EQUILATERAL = np.array([[0.0, 0.0], [1.0, 0.0], [0.5, np.sqrt(3) / 2]])
 REGULAR = np.array([[1.0, 1, 1], [1, -1, -1], [-1, -1, 1], [-1, 1, -1]])  # right-handed

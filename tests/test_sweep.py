@@ -4,12 +4,12 @@ import sqlite3
 
 import numpy as np
 import pytest
-
 from test_problem import write_case
+
 from warp_opt.cli import main
 from warp_opt.io import read_mesh
-from warp_opt.quality import mean_ratio
-from warp_opt.sweep import sample_designs, summarize, worst_designs
+from warp_opt.mesh.quality import mean_ratio
+from warp_opt.optimize.sweep import sample_designs, summarize, worst_designs
 
 
 def run(capsys, *argv):
@@ -57,6 +57,7 @@ def test_summary_counts():
     assert worst_designs(records, 3) == [3, 1, 4]
 
 
+@pytest.mark.slow
 def test_sweep_json_and_outputs(capsys, tmp_path):
     case = write_case(tmp_path, name="sweepy")
     out_dir = tmp_path / "sweep"
@@ -101,12 +102,13 @@ def test_sweep_text_output_and_errors(capsys, tmp_path):
     assert code == 2 and "no such file" in err
 
 
+@pytest.mark.slow
 def test_sweep_through_the_supernodal_cholesky(capsys, tmp_path, monkeypatch):
     """Random designs with every predictor system factorised by the supernodal Cholesky (used from
     10 000 unknowns; these meshes are smaller): the same verdict for every design as with QDLDL,
     every feasible one valid, the qualities equal to rounding."""
-    from warp_opt.morph import cholesky
-    from warp_opt.morph.predictor import _Factor
+    from warp_opt.linalg import cholesky
+    from warp_opt.linalg.factor import Factor
     case = write_case(tmp_path, name="supernodal")
     q = "SELECT idx, status, G FROM evaluations ORDER BY idx"
     rows = {}
@@ -118,8 +120,8 @@ def test_sweep_through_the_supernodal_cholesky(capsys, tmp_path, monkeypatch):
         original(self, *args, **kwargs)
 
     monkeypatch.setattr(cholesky.Cholesky, "__init__", counted)
-    for label, threshold in (("ldl", _Factor.SUPERNODAL_FROM), ("cholesky", 1)):
-        monkeypatch.setattr(_Factor, "SUPERNODAL_FROM", threshold)
+    for label, threshold in (("ldl", Factor.SUPERNODAL_FROM), ("cholesky", 1)):
+        monkeypatch.setattr(Factor, "SUPERNODAL_FROM", threshold)
         out_dir = tmp_path / label
         code, out, err = run(capsys, "sweep", case, "--samples", 24, "--seed", 5, "--out", out_dir, "--json")
         assert code == 0, err

@@ -13,8 +13,8 @@ separately.  For each mesh it measures
 * the plain Laplacian's time for the same number of sweeps (``laplace_seconds``);
 * the peak RSS of the subprocess (``peak_rss_mb``).
 * in 3D (full run), for reference, gmsh's Delaunay mesher on the same geometry and size
-  (``delaunay``): gmsh's default 3D algorithm, the one issue 7's reference times are for;
-  the duct itself is built with HXT, several times faster.
+  (``delaunay``): gmsh's default 3D algorithm; the duct itself is built with HXT,
+  several times faster, and the headline ratio is against HXT.
 
 The motion is the cases' own: 2D, the paper_fixed blade shift to a gap of 10 % of the
 pitch; 3D, the duct's circle-to-ellipse transformation.  Then the exponent of morph
@@ -33,13 +33,15 @@ from pathlib import Path
 
 import numpy as np
 
+from warp_opt import plotting
+
 CASES = Path(__file__).resolve().parents[1] / "cases"
 SIZES = {"2d": (0.6, 0.3, 0.15, 0.07), "3d": (0.5, 0.3, 0.2)}
 QUICK = {"2d": (1.0, 0.5), "3d": (0.8,)}
 
 
-def _case(kind: str, size: float):
-    from .cases import load_case
+def bench_case(kind: str, size: float):
+    from warp_opt.cases import load_case
     case = load_case(CASES / ("paper_fixed.toml" if kind == "2d" else "duct3d.toml"))
     case.tables["mesh"]["size"] = size
     return case
@@ -48,19 +50,19 @@ def _case(kind: str, size: float):
 def measure_one(kind: str, size: float, delaunay: bool = False) -> dict:
     """All measurements for one mesh, in this process (meant to be a fresh one).
 
-    delaunay (3D): also time gmsh's Delaunay mesher (its default 3D algorithm, the one the
-    issue's reference times are for) on the same geometry and size, after everything else,
+    delaunay (3D): also time gmsh's Delaunay mesher (its default 3D algorithm) on the same
+    geometry and size, after everything else,
     so that it does not enter the peak memory; a reference beside the HXT mesh's own time."""
-    from .cases import build_case
-    from .morph import Morpher, warm_up
+    from warp_opt.cases import build_case
+    from warp_opt.morph import Morpher, warm_up
 
     t0 = time.perf_counter()
     jit = warm_up(2 if kind == "2d" else 3, large=True)      # every size's kernels, before any timing
-    case = _case(kind, size)
+    case = bench_case(kind, size)
     tmp = tempfile.TemporaryDirectory()
     gmsh_file = None
     if kind == "2d":
-        from .cases import base_mesh
+        from warp_opt.cases import base_mesh
         # gmsh also saves its own file of the mesh: `warp-opt morph` is timed on it below
         gmsh_file = os.path.join(tmp.name, "gmsh_base.msh")
         built = build_case(case, mesh=base_mesh(case, write=gmsh_file))
@@ -90,7 +92,7 @@ def measure_one(kind: str, size: float, delaunay: bool = False) -> dict:
     tmp.cleanup()
     reference = None
     if delaunay and kind == "3d":
-        other = _case(kind, size)
+        other = bench_case(kind, size)
         other.tables["mesh"]["algorithm"] = "delaunay"
         dmesh = build_case(other).mesh
         reference = {"algorithm": "delaunay", "gmsh_seconds": dmesh.gmsh_seconds, "cells": dmesh.n_cells,
@@ -130,7 +132,7 @@ def _cli_morph(gmsh_file: str, built, workdir: str) -> dict | None:
             "quality": rep["quality"], "wall_seconds": wall}
 
 
-def _fit(rows: list[dict], key: str = "morph_seconds") -> float | None:
+def fit_exponent(rows: list[dict], key: str = "morph_seconds") -> float | None:
     """Least-squares exponent of rows[key] against cells, in log-log."""
     if len(rows) < 2:
         return None
@@ -159,37 +161,12 @@ def run(quick: bool = False, progress=None, out_dir=None) -> dict:
             if progress is not None:
                 progress(done / total, f"{kind} size {size}")
         ok = [r for r in rows if "error" not in r]
-        results[kind] = {"rows": rows, "exponent": _fit(ok), "exponent_reuse": _fit(ok, "reuse_seconds")}
+        results[kind] = {"rows": rows, "exponent": fit_exponent(ok), "exponent_reuse": fit_exponent(ok, "reuse_seconds")}
     results["seconds"] = time.perf_counter() - t0
     if out_dir is not None:
-        _plot(results, Path(out_dir))
+        Path(out_dir).mkdir(parents=True, exist_ok=True)
+        plotting.benchmark(results, Path(out_dir) / "performance.png")
     return results
-
-
-def _plot(results: dict, out: Path) -> None:
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    out.mkdir(parents=True, exist_ok=True)
-    fig, axes = plt.subplots(1, 2, figsize=(11, 4.5))
-    for ax, kind in zip(axes, ("2d", "3d")):
-        rows = [r for r in results.get(kind, {}).get("rows", []) if "error" not in r]
-        if not rows:
-            continue
-        n = [r["cells"] for r in rows]
-        for key, label in (("gmsh_seconds", "gmsh generation"), ("morph_seconds", "morph, first design"),
-                           ("reuse_seconds", "morph, set-up reused"), ("laplace_seconds", "plain Laplacian, same sweeps")):
-            ax.loglog(n, [r[key] for r in rows], marker="o", label=label)
-        ax.set_xlabel("cells")
-        ax.set_ylabel("seconds")
-        exp = results[kind]["exponent"]
-        ax.set_title(f"{'2D cascade' if kind == '2d' else '3D duct'} (morph ~ N^{exp:.2f})" if exp else kind)
-        ax.legend(fontsize=8)
-        ax.grid(True, which="both", alpha=0.3)
-    tmp = out / "performance.tmp.png"
-    fig.savefig(tmp, dpi=110, bbox_inches="tight")
-    os.replace(tmp, out / "performance.png")
-    plt.close(fig)
 
 
 if __name__ == "__main__":

@@ -17,7 +17,7 @@ import numpy as np
 
 from warp_opt import BoundaryMotion, Displace, Morpher
 from warp_opt.cases import build_case, load_case
-from warp_opt.mesh import Mesh
+from warp_opt.mesh.model import Mesh
 from warp_opt.morph import warm_up
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -30,9 +30,9 @@ def scaled(motion: BoundaryMotion, s: float) -> BoundaryMotion:
 
 
 def cases():
-    from warp_opt.bench import _case
+    from warp_opt.bench import bench_case
     for size in (0.3, 0.2):
-        case = _case("3d", size)
+        case = bench_case("3d", size)
         b = build_case(case)
         yield f"duct, {b.mesh.n_cells} tetrahedra", b, case.table("morph")["fade"]
     case = load_case(ROOT / "cases" / "wedge3d.toml")
@@ -63,8 +63,8 @@ def timing_table():
 
 
 def equivariance_table():
-    from warp_opt.bench import _case
-    b = build_case(_case("3d", 0.8))
+    from warp_opt.bench import bench_case
+    b = build_case(bench_case("3d", 0.8))
     th, s = 0.9, 2.5
     rot = np.array([[1.0, 0, 0], [0, np.cos(th), -np.sin(th)], [0, np.sin(th), np.cos(th)]])
     moved = Mesh(b.mesh.points @ rot.T * s, b.mesh.cells, b.mesh.groups)

@@ -26,7 +26,7 @@ def cases():
     yield ("NACA 0012, rotate 30 deg + 0.5 chord", naca,
            BoundaryMotion([Rotate(air, 30.0, np.array([0.25, 0.0])), Translate(air, np.array([0.5, 0.0]))]))
     try:
-        from warp_opt.cases import load_case, build_case
+        from warp_opt.cases import build_case, load_case
     except ImportError:
         return
     for name in ("paper_fixed",):

@@ -19,10 +19,11 @@ import numpy as np
 import qdldl
 import scipy.sparse as sp
 
-from warp_opt.bench import _case
+from warp_opt.bench import bench_case
 from warp_opt.cases import build_case, load_case
-from warp_opt.morph import Morpher, cholesky, predictor, warm_up
-from warp_opt.morph.ordering import nested_dissection
+from warp_opt.linalg import cholesky
+from warp_opt.linalg.ordering import nested_dissection
+from warp_opt.morph import Morpher, predictor, warm_up
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -30,18 +31,18 @@ ROOT = Path(__file__).resolve().parents[2]
 def captured(built, fade):
     """The distinct matrices (by size) the morph of built's motion factorises, with their points."""
     got = {}
-    orig = predictor._Factor.refactor
+    orig = predictor.Factor.refactor
 
     def refactor(self, a, points):
         if a.shape[0] > 1 and a.shape[0] not in got:
             got[a.shape[0]] = (sp.csc_matrix(a), np.array(points()))
         return orig(self, a, points)
 
-    predictor._Factor.refactor = refactor
+    predictor.Factor.refactor = refactor
     try:
         Morpher(built.mesh, built.treatment, fade=fade).morph(built.motion)
     finally:
-        predictor._Factor.refactor = orig
+        predictor.Factor.refactor = orig
     return [got[k] for k in sorted(got, reverse=True)]
 
 
@@ -93,13 +94,13 @@ def main():
     print("# Sparse factorisations of the 2D predictor\n")
     print("`python docs/scripts/factorisations.py` (times in s, best of three; ours = supernodal "
           "Cholesky after geometric nested dissection, QDLDL = LDL^T after AMD).  The predictor "
-          f"uses ours from {num(predictor._Factor.SUPERNODAL_FROM)} unknowns.\n")
+          f"uses ours from {num(predictor.Factor.SUPERNODAL_FROM)} unknowns.\n")
     print("| matrix | unknowns | ours: from scratch (of it: ordering) | ours: numeric | ours: solve, 2 rhs "
           "| QDLDL: from scratch | QDLDL: numeric | QDLDL: solve, 2 rhs | entries of L (M) ours / AMD "
           "| work (G) ours / AMD |")
     print("|---|---|---|---|---|---|---|---|---|---|")
     for size in (0.6, 0.3, 0.15, 0.07):
-        case = _case("2d", size)
+        case = bench_case("2d", size)
         built = build_case(case)
         for k, (a, xy) in enumerate(captured(built, case.table("morph")["fade"])):
             label = f"cascade {num(built.mesh.n_nodes)} nodes, {'base' if k == 0 else 'region'}"

@@ -21,8 +21,8 @@ from pathlib import Path
 import numpy as np
 
 from warp_opt.evaluate.potential_solver import solve_passage
-from warp_opt.mesh import BoundaryGroup, Mesh, PeriodicPair
-from warp_opt.meshing import passage_mesh
+from warp_opt.mesh.model import BoundaryGroup, Mesh, PeriodicPair
+from warp_opt.meshing.passage import passage_mesh
 
 FIG = Path(__file__).resolve().parents[1] / "figures"
 THICKNESS, STAGGER, PITCH, INLET = 0.20, 30.0, 1.0, 45.0

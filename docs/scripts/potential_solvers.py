@@ -22,7 +22,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from potential_convergence import PITCH, ellipse_point, refine  # noqa: E402
 
 from warp_opt.evaluate import potential_solver as ps  # noqa: E402
-from warp_opt.meshing import passage_mesh  # noqa: E402
+from warp_opt.meshing.passage import passage_mesh  # noqa: E402
 
 
 def best(f, repeats=3):

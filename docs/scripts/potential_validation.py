@@ -23,8 +23,9 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from potential_panel import hess_smith, naca4_symmetric  # noqa: E402
 
-from warp_opt.evaluate.potential_solver import flat_plate_cascade, solve_passage  # noqa: E402
-from warp_opt.meshing import passage_mesh  # noqa: E402
+from warp_opt.evaluate.potential_solver import solve_passage  # noqa: E402
+from warp_opt.evaluate.reference import flat_plate_cascade  # noqa: E402
+from warp_opt.meshing.passage import passage_mesh  # noqa: E402
 
 FIG = Path(__file__).resolve().parents[1] / "figures"
 

@@ -128,7 +128,7 @@ def sheet_cascade(stagger_deg: float, solidity: float, mean_angle: float,
 
 
 def main() -> int:
-    from warp_opt.evaluate.potential_solver import flat_plate_cascade
+    from warp_opt.evaluate.reference import flat_plate_cascade
 
     print("Convergence of K with the number of Glauert terms N (Gauss points 256; last column:")
     print("N = 48 with 512 Gauss points), |K_N - K_ref| with K_ref = N 64, 1024 points:")

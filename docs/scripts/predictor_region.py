@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import time
 
-from warp_opt.bench import _case
+from warp_opt.bench import bench_case
 from warp_opt.cases import build_case
 from warp_opt.morph import Morpher, warm_up
 
@@ -24,7 +24,7 @@ VARIANTS = [("everywhere (global)", -1.0, 0), ("s = 0.05, 6 layers", 0.05, 6), (
 
 def main():
     warm_up(2)
-    built = build_case(_case("2d", 0.15))
+    built = build_case(bench_case("2d", 0.15))
     print(f"cascade, {built.mesh.n_nodes} nodes, {built.mesh.n_cells} cells\n")
     print("| re-stiffened where | region cells | sweeps | mean / min quality | valid | seconds per design |")
     print("|---|---:|---:|---|---|---:|")

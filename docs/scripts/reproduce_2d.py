@@ -8,10 +8,10 @@ import json
 import shutil
 from pathlib import Path
 
-from warp_opt import figures
+from warp_opt import plotting as figures
 from warp_opt.cases import build_case, load_case
+from warp_opt.cases.run import run_case
 from warp_opt.morph import Morpher
-from warp_opt.runner import run_case
 
 ROOT = Path(__file__).resolve().parents[2]
 FIG = ROOT / "docs" / "figures"
@@ -41,9 +41,12 @@ def main():
         (out / "report.json").write_text(json.dumps(rep, indent=1))
     figures.quality_histograms(hist, FIG / "fig6_quality_histograms.png")
     q0 = rows[0][1]["initial_quality"]
-    lines = ["| case | mode | paper mean / std | ours mean / std | ours min | ours final/initial mean | paper final/initial | gap (% pitch) | gap cells mean / min q | first-cell height ratio min..max | sweeps | morph s |",
+    lines = ["| case | mode | paper mean / std | ours mean / std | ours min | ours final/initial mean | "
+             "paper final/initial | gap (% pitch) | gap cells mean / min q | first-cell height ratio min..max | "
+             "sweeps | morph s |",
              "|---|---|---|---|---|---|---|---|---|---|---|---|",
-             f"| initial | - | {PAPER['initial'][0]:.3f} / {PAPER['initial'][1]:.3f} | {q0['mean']:.3f} / {q0['std']:.3f} | {q0['min']:.3f} | 1 | 1 | - | - | - | - | - |"]
+             f"| initial | - | {PAPER['initial'][0]:.3f} / {PAPER['initial'][1]:.3f} | {q0['mean']:.3f} / "
+             f"{q0['std']:.3f} | {q0['min']:.3f} | 1 | 1 | - | - | - | - | - |"]
     for name, r in rows:
         q, p = r["final_quality"], PAPER[name]
         fch = r["first_cell_height"]

@@ -16,9 +16,9 @@ import time
 from pathlib import Path
 
 from warp_opt.cases import build_case, load_case
+from warp_opt.cases.run import run_case
 from warp_opt.morph import Morpher, warm_up
 from warp_opt.morph.driver import PAPER_LITERAL
-from warp_opt.runner import run_case
 
 ROOT = Path(__file__).resolve().parents[2]
 SIZES = {"duct3d": (0.6, 0.4, 0.265), "wedge3d": (0.5, 0.25, 0.175)}

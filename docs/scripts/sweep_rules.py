@@ -34,8 +34,8 @@ VARIANTS = [("omega 1, always re-stiffen (before)", dict(omega=1.0, restiffen_be
 
 
 def sweep_table(samples: int = 500, seed: int = 0):
-    from warp_opt.problem import CascadeProblem
-    from warp_opt.sweep import sample_designs
+    from warp_opt.optimize.problem import CascadeProblem
+    from warp_opt.optimize.sweep import sample_designs
     problem = CascadeProblem(load_case(ROOT / "cases" / "compressor_cascade.toml"))
     ctx = problem.prepare()
     X = sample_designs(problem.xl, problem.xu, samples, seed)
@@ -67,8 +67,8 @@ def sweep_table(samples: int = 500, seed: int = 0):
 
 
 def motions():
-    from warp_opt.bench import _case
-    case = _case("3d", 0.3)
+    from warp_opt.bench import bench_case
+    case = bench_case("3d", 0.3)
     b = build_case(case)
     yield f"duct, {b.mesh.n_cells} tetrahedra", b.mesh, b.treatment, b.motion, case.table("morph")["fade"]
     naca = read_mesh(ROOT.parent / "shared" / "meshes" / "naca0012_inv.su2")

@@ -18,7 +18,7 @@ from dataclasses import dataclass, field
 from importlib import import_module
 from typing import Any, Protocol
 
-from ..errors import InputError, WarpOptError
+from warp_opt.errors import InputError, WarpOptError
 
 
 class EvaluationError(WarpOptError):

@@ -39,8 +39,9 @@ import tempfile
 import time
 from pathlib import Path
 
-from ..errors import InputError
-from . import Evaluation, EvaluationError
+from warp_opt.errors import InputError
+from warp_opt.evaluate import Evaluation, EvaluationError
+from warp_opt.util.atomic import atomic_write_text
 
 MESH_FORMATS = ("su2", "msh")
 FIELDS = ("mesh", "out", "design", "dir")
@@ -108,7 +109,7 @@ class CommandEvaluator:
         return d
 
     def evaluate(self, mesh, geometry, context: dict) -> Evaluation:
-        from ..io import write_mesh
+        from warp_opt.io import write_mesh
 
         work = self._directory(context)
         mesh_path = work / f"mesh.{self.mesh_format}"
@@ -118,14 +119,14 @@ class CommandEvaluator:
         params = geometry.params.as_dict() if hasattr(geometry.params, "as_dict") else {}
         design = {"params": params, "pitch": context.get("pitch"), "x": context.get("x"),
                   "quality": context.get("quality"), "mesh": str(mesh_path)}
-        design_path.write_text(json.dumps(design, indent=1))
+        atomic_write_text(design_path, json.dumps(design, indent=1))
         fields = {"mesh": str(mesh_path), "out": str(out_path), "design": str(design_path), "dir": str(work)}
         args = [t.format(**fields) for t in self.tokens]
         t0 = time.perf_counter()
         stdout, stderr, code = self._run(args, work)
         seconds = time.perf_counter() - t0
-        (work / "stdout.txt").write_text(stdout)
-        (work / "stderr.txt").write_text(stderr)
+        atomic_write_text(work / "stdout.txt", stdout)
+        atomic_write_text(work / "stderr.txt", stderr)
         if code != 0:
             last = (stderr.strip().splitlines() or [""])[-1][:200]
             raise EvaluationError(f"command exited with status {code}" + (f": {last}" if last else "")
@@ -140,7 +141,7 @@ class CommandEvaluator:
     def _run(self, args, work: Path) -> tuple[str, str, int]:
         try:
             proc = subprocess.Popen(args, cwd=work, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                                    stdin=subprocess.DEVNULL, text=True, start_new_session=True)
+                                    stdin=subprocess.DEVNULL, text=True, process_group=0)
         except OSError as e:
             raise EvaluationError(f"cannot run '{args[0]}': {e.strerror or e}") from None
         try:

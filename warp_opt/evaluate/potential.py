@@ -22,9 +22,11 @@ import os
 
 import numpy as np
 
-from ..errors import InputError, WarpOptError
-from . import EvaluationError, Evaluation
-from .potential_solver import KUTTA_HALF_WIDTH, PotentialSolution, solve_passage
+from warp_opt import plotting
+from warp_opt.errors import InputError, WarpOptError
+from warp_opt.evaluate import Evaluation, EvaluationError
+from warp_opt.evaluate.potential_solver import KUTTA_HALF_WIDTH, PotentialSolution, solve_passage
+from warp_opt.util.atomic import atomic_write
 
 #: objective name -> (what it minimises, from a PotentialSolution)
 OBJECTIVES = {
@@ -137,36 +139,23 @@ def edge_nodes(mesh, geometry=None, blade_nodes=None):
 
 def plot_cp(solution: PotentialSolution, path, title: str = "") -> None:
     """Blade-surface Cp against x/c (suction side and pressure side), written atomically as PNG."""
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
     lower, upper = solution.sides()
-    fig, ax = plt.subplots(figsize=(6.4, 4.4))
     names = {"upper": "upper side", "lower": "lower side"}
+    sides = []
     for idx, side in ((upper, "upper"), (lower, "lower")):
         label = names[side] + (" (suction)" if solution.suction_side == side else " (pressure)")
-        ax.plot(solution.chordwise[idx], solution.cp[idx], "-", lw=1.4, label=label)
-    ax.invert_yaxis()
-    ax.set_xlabel("x / c along the chord")
-    ax.set_ylabel("Cp = 1 - (W / W1)^2")
-    ax.grid(True, alpha=0.3)
-    ax.legend()
-    ax.set_title(title or (f"inlet {solution.inlet_angle_deg:.2f} deg, outlet {solution.outlet_angle_deg:.2f} deg, "
-                           f"C_L {solution.lift_coefficient:.3f}, Cp_min {solution.cp_min:.2f}"), fontsize=9)
-    tmp = f"{os.fspath(path)}.tmp.png"
-    fig.savefig(tmp, dpi=110, bbox_inches="tight")
-    plt.close(fig)
-    os.replace(tmp, path)
+        sides.append((label, solution.chordwise[idx], solution.cp[idx]))
+    plotting.surface_pressure(
+        sides, path, ylabel="Cp = 1 - (W / W1)^2",
+        title=title or (f"inlet {solution.inlet_angle_deg:.2f} deg, outlet {solution.outlet_angle_deg:.2f} deg, "
+                        f"C_L {solution.lift_coefficient:.3f}, Cp_min {solution.cp_min:.2f}"))
 
 
 def write_surface_csv(solution: PotentialSolution, path) -> None:
     """The blade-surface distribution as CSV: node, x, y, x/c, arc length, velocity/W1, Cp."""
-    tmp = f"{os.fspath(path)}.tmp"
-    with open(tmp, "w") as f:
+    with atomic_write(os.fspath(path)) as tmp, open(tmp, "w") as f:
         f.write("node,x,y,x_over_c,arc_length,velocity,cp\n")
         for k in range(len(solution.blade_nodes)):
             x, y = solution.surface_x[k]
             f.write(f"{solution.blade_nodes[k]},{x:.10g},{y:.10g},{solution.chordwise[k]:.8g},"
                     f"{solution.arc_length[k]:.8g},{solution.surface_velocity[k]:.8g},{solution.cp[k]:.8g}\n")
-    os.replace(tmp, path)

@@ -20,8 +20,8 @@ from __future__ import annotations
 
 import math
 
-from ..errors import InputError
-from . import Evaluation, EvaluationError
+from warp_opt.errors import InputError
+from warp_opt.evaluate import Evaluation, EvaluationError
 
 # Lieblein's momentum-thickness fit (C.4) is used on Deq in [1, 2.2]: below 1 the
 # cascade accelerates (outside the data: held at the zero-diffusion value), above

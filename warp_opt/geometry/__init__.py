@@ -8,7 +8,7 @@
 * :mod:`.contour`: polyline utilities (area, arc length, self-intersection,
   segment distances, gap to a curve or to the periodic neighbour).
 """
-from .blade import (  # noqa: F401
+from warp_opt.geometry.blade import (
     PARAMETERS,
     BladeGeometry,
     BladeParams,
@@ -22,8 +22,7 @@ from .blade import (  # noqa: F401
     gap_profile,
     parameter_bounds,
 )
-from .dca import DCA_PARAMETERS, DCAParams, dca_contour  # noqa: F401
-from .contour import (  # noqa: F401
+from warp_opt.geometry.contour import (
     Gap,
     arc_length,
     crossings,
@@ -34,3 +33,4 @@ from .contour import (  # noqa: F401
     polygon_area,
     self_intersections,
 )
+from warp_opt.geometry.dca import DCA_PARAMETERS, DCAParams, dca_contour  # noqa: F401

@@ -133,14 +133,15 @@ same contract holds for every family built with :func:`assemble_geometry`
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import Any, Mapping, NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 from scipy.optimize import brentq
 
-from ..errors import GeometryError, InputError
-from .contour import Gap, crossings, neighbour_gap, point_to_polyline, polygon_area, self_intersections
+from warp_opt.errors import GeometryError, InputError
+from warp_opt.geometry.contour import Gap, crossings, neighbour_gap, point_to_polyline, polygon_area, self_intersections
 
 __all__ = [
     "PARAMETERS",
@@ -232,7 +233,7 @@ class BladeParams:
     chord: float = _default("chord")
 
     @classmethod
-    def from_mapping(cls, values: Mapping[str, Any]) -> "BladeParams":
+    def from_mapping(cls, values: Mapping[str, Any]) -> BladeParams:
         """Build from a mapping (e.g. a case-file table); missing names take defaults."""
         names = {f.name for f in dataclasses.fields(cls)}
         unknown = sorted(set(values) - names)
@@ -510,13 +511,13 @@ class _Thickness:
 # assembly and validation
 
 
-def _stations(m: int) -> np.ndarray:
+def chord_stations(m: int) -> np.ndarray:
     xi = 0.5 * (1.0 - np.cos(np.pi * np.arange(m) / (m - 1)))
     xi[0], xi[-1] = 0.0, 1.0
     return xi
 
 
-def _check_n_points(n_points) -> int:
+def check_n_points(n_points) -> int:
     if isinstance(n_points, bool) or int(n_points) != n_points or n_points < 8 or n_points % 2:
         raise InputError(f"n_points must be an even integer >= 8, got {n_points!r}")
     return int(n_points)
@@ -614,7 +615,7 @@ def blade_contour(params: BladeParams, n_points: int = 300, *, le=(0.0, 0.0),
     InputError
         Invalid `n_points`.
     """
-    n = _check_n_points(n_points)
+    n = check_n_points(n_points)
     check_finite(params)
     if bounds is not None:
         check_bounds(params, bounds)
@@ -638,7 +639,7 @@ def blade_contour(params: BladeParams, n_points: int = 300, *, le=(0.0, 0.0),
     chi2 = np.radians(p.outlet_metal_angle - p.stagger)
     camber = _Camber(chi1, chi2, p.loading)
     thick = _Thickness(p.max_thickness, p.max_thickness_position, p.le_radius, p.te_thickness, chi1, chi2)
-    xi = _stations(n // 2 + 1)
+    xi = chord_stations(n // 2 + 1)
     half = thick(xi)
     if not np.all(half[1:-1] > 0.0):  # guaranteed by construction; kept as a last line of defence
         k = 1 + int(np.argmin(half[1:-1]))
@@ -651,7 +652,7 @@ def blade_contour(params: BladeParams, n_points: int = 300, *, le=(0.0, 0.0),
 
 # Validity of a design should not depend on n_points: the fold check samples
 # its own fixed grid (cosine-clustered, as fine near the ends as 4000 points).
-_FOLD_GRID = _stations(2001)[1:-1]
+_FOLD_GRID = chord_stations(2001)[1:-1]
 
 
 def _check_fold(camber: _Camber, thick: _Thickness) -> None:

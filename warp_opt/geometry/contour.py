@@ -20,7 +20,7 @@ from typing import NamedTuple
 import numpy as np
 from scipy.spatial import cKDTree
 
-from ..errors import InputError
+from warp_opt.errors import InputError
 
 __all__ = [
     "Gap",

@@ -46,13 +46,20 @@ Construction (chord frame, chord 1)
 """
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Mapping
 
 import numpy as np
 
-from ..errors import GeometryError
-from .blade import BladeGeometry, _check_n_points, _stations, assemble_geometry, check_bounds, check_finite
+from warp_opt.errors import GeometryError
+from warp_opt.geometry.blade import (
+    BladeGeometry,
+    assemble_geometry,
+    check_bounds,
+    check_finite,
+    check_n_points,
+    chord_stations,
+)
 
 __all__ = ["DCA_PARAMETERS", "DCAParams", "dca_contour"]
 
@@ -133,7 +140,7 @@ def dca_contour(params: DCAParams, n_points: int = 300, *, le=(0.0, 0.0),
     ordering as in :mod:`warp_opt.geometry.blade`).  Raises GeometryError for
     invalid designs, InputError for an invalid `n_points`.
     """
-    n = _check_n_points(n_points)
+    n = check_n_points(n_points)
     check_finite(params)
     if bounds is not None:
         check_bounds(params, bounds)
@@ -151,7 +158,7 @@ def dca_contour(params: DCAParams, n_points: int = 300, *, le=(0.0, 0.0),
     kappa = 2.0 * np.sin(chi)
     length = 1.0 / _sinc(chi)
 
-    s = length * _stations(n // 2 + 1)
+    s = length * chord_stations(n // 2 + 1)
     half_turn = 0.5 * kappa * s
     phi = chi - kappa * s
     x = s * np.cos(chi - half_turn) * _sinc(half_turn)

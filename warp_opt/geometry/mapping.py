@@ -12,9 +12,9 @@ import os
 
 import numpy as np
 
-from ..boundary import Displace
-from ..errors import InputError
-from .contour import polygon_area
+from warp_opt.errors import InputError
+from warp_opt.geometry.contour import polygon_area
+from warp_opt.mesh.boundary import Displace
 
 
 def ordered_loop(facets: np.ndarray) -> np.ndarray:

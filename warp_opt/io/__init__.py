@@ -14,9 +14,9 @@ from pathlib import Path
 
 import meshio
 
-from ..errors import InputError
-from ..mesh import Mesh
-from . import meshio_formats, msh, su2
+from warp_opt.errors import InputError
+from warp_opt.io import meshio_formats, msh, su2
+from warp_opt.mesh.model import Mesh
 
 FORMATS = {".msh": (msh.read, msh.write), ".su2": (su2.read, su2.write)}
 FORMATS.update({ext: (partial(meshio_formats.read, file_format=names[0]),

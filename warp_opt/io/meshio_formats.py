@@ -12,10 +12,10 @@ import os
 import meshio
 import numpy as np
 
-from ..errors import InputError
-from ..mesh import Mesh
-from ._atomic import atomic_write
-from ._build import SIMPLEX, build_mesh
+from warp_opt.errors import InputError
+from warp_opt.io.build import SIMPLEX, build_mesh
+from warp_opt.mesh.model import Mesh
+from warp_opt.util.atomic import atomic_write
 
 # VTK files need 3D points, and ParaView shows vectors only with 3 components
 _PAD = {"vtu", "vtk"}

@@ -12,12 +12,12 @@ import re
 import numpy as np
 from meshio.gmsh import gmsh_to_meshio_type, meshio_to_gmsh_type
 
-from ..errors import InputError
-from ..mesh import Mesh
-from ._atomic import atomic_write
-from ._build import FACET, SIMPLEX, build_mesh, cell_dim, runs
-from ._text import Lines, read_lines
-from .meshio_formats import read_meshio
+from warp_opt.errors import InputError
+from warp_opt.io.build import FACET, SIMPLEX, build_mesh, cell_dim, runs
+from warp_opt.io.meshio_formats import read_meshio
+from warp_opt.io.text import Lines, read_lines
+from warp_opt.mesh.model import Mesh
+from warp_opt.util.atomic import atomic_write
 
 
 def read(path: str) -> Mesh:

@@ -8,11 +8,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..errors import InputError
-from ..mesh import Mesh
-from ._atomic import atomic_write
-from ._build import FACET, SIMPLEX, build_mesh, runs
-from ._text import Lines, read_lines
+from warp_opt.errors import InputError
+from warp_opt.io.build import FACET, SIMPLEX, build_mesh, runs
+from warp_opt.io.text import Lines, read_lines
+from warp_opt.mesh.model import Mesh
+from warp_opt.util.atomic import atomic_write
 
 # VTK cell type -> (meshio name, nodes per element)
 _TYPES = {3: ("line", 2), 5: ("triangle", 3), 9: ("quad", 4), 10: ("tetra", 4),

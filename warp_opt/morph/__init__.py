@@ -1,2 +1,2 @@
 """Mesh morphing: smoothers (one per file), the predictor, and the driver."""
-from .driver import METHODS, Morpher, MorphOptions, MorphReport, MorphResult, warm_up  # noqa: F401
+from warp_opt.morph.driver import METHODS, Morpher, MorphOptions, MorphReport, MorphResult, warm_up  # noqa: F401

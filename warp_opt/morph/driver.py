@@ -13,20 +13,22 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, field, asdict
+from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
-from ..boundary import BoundaryMotion, Translate, Treatment, snap_periodic, snap_to_planes
-from ..errors import InputError
-from ..mesh import Mesh
-from ..quality import QualityStats, quality_stats
-from . import amg, cholesky, constrained, laplace, smart
-from .colour import colour_units
-from .kernels import count_inverted, qualities
-from .predictor import Predictor, _Factor
-from .repair import repair
-from .units import Units, build_units, edge_lengths, sweep_order, unit_map
+from warp_opt.errors import InputError
+from warp_opt.linalg import amg, cholesky
+from warp_opt.linalg.colour import colour_units
+from warp_opt.linalg.factor import Factor
+from warp_opt.mesh.boundary import BoundaryMotion, Translate, Treatment, snap_periodic, snap_to_planes
+from warp_opt.mesh.model import Mesh
+from warp_opt.mesh.quality import QualityStats, quality_stats
+from warp_opt.morph.kernels import count_inverted, qualities
+from warp_opt.morph.predictor import Predictor
+from warp_opt.morph.repair import repair
+from warp_opt.morph.smoothers import constrained, laplace, smart
+from warp_opt.morph.units import Units, build_units, edge_lengths, sweep_order, unit_map
 
 METHODS = ("constrained", "laplace", "smart")
 
@@ -147,7 +149,7 @@ def warm_up(dim: int, large: bool = False) -> float:
     """Compile (or load from numba's cache) every kernel for dim; returns the seconds spent.
 
     large: also the 2D supernodal Cholesky's, used for systems of at least
-    ``_Factor.SUPERNODAL_FROM`` unknowns.  Compiling them takes 18 s on a machine's first run
+    ``Factor.SUPERNODAL_FROM`` unknowns.  Compiling them takes 18 s on a machine's first run
     (0.1 s from the cache after), which a user of smaller meshes never needs."""
     if dim == 2 and large and "2-large" not in _JIT["done"]:
         dt = warm_up(2)
@@ -214,7 +216,7 @@ class Morpher:
     def __init__(self, mesh: Mesh, treatment: Treatment | None = None, *, _warm: bool = False, **options):
         self.options = MorphOptions(**options)
         # a predictor system has at most dim unknowns per node (a coupled one)
-        large = mesh.dim * mesh.n_nodes >= _Factor.SUPERNODAL_FROM
+        large = mesh.dim * mesh.n_nodes >= Factor.SUPERNODAL_FROM
         self.jit_seconds = 0.0 if _warm else warm_up(mesh.dim, large=large)
         t0 = time.perf_counter()
         self.mesh = mesh

@@ -102,11 +102,11 @@ def assemble_laplace(points, cells, kcell, cell_ptr, cell_idx, cell_loc, indptr,
     k_e n_a . n_b / (d! |det|).  Each row computes its cells' cofactors itself (every cell d+1
     times) rather than reading stored element matrices: on the 1.2 M-tetrahedron duct those were
     150 MB read in random order.  A column's place in the row is looked up in a map filled per
-    row, not searched for.  Set-up there: 0.29 s for the assembly plus 0.20 s for the gradients
-    and element matrices before, 0.16 s now.  Every row sums in incidence order: the result does
+    row, not searched for.  Set-up there: 0.16 s, against 0.29 s for an assembly from stored
+    element matrices plus 0.20 s to compute them.  Every row sums in incidence order: the result does
     not depend on the threads, nor on the order rows (a permutation of the rows) takes them in; in
-    the topology's locality order (Topology.node_order) consecutive rows share cells and points:
-    0.16 -> 0.13 s."""
+    the topology's locality order (Topology.node_order) consecutive rows share cells and points
+    (0.13 s against 0.16 s in the mesh's own order)."""
     n = indptr.shape[0] - 1
     k = cells.shape[1]
     d = k - 1

@@ -249,9 +249,9 @@ def star_frame(x, us_verts, u, us_ptr, vol0, grad, l2, esum):
 
     The moved vertex p is each star row's first (units.build_units), so every cell takes the same
     branch-free path: with a, b, c the others relative to p, V = a . (b x c), dV/dp = (c - a) x
-    (b - a) (the face opposite p), e = a + b + c.  Looked up per cell, the moved vertex's place
-    (0-3 at random) cost a mispredicted branch a cell: the 1.2 M-tetrahedron duct's smoothing
-    0.35 -> 0.31 s, the same mesh."""
+    (b - a) (the face opposite p), e = a + b + c.  Looking up the moved vertex's place per cell
+    (0-3 at random) costs a mispredicted branch a cell: 0.35 s against 0.31 s for the 1.2
+    M-tetrahedron duct's smoothing, the same mesh."""
     d = x.shape[1]
     lo = us_ptr[u]
     inv = 0
@@ -308,8 +308,8 @@ def _double(typingctx, x):
 def cell_quality3(v, l2):
     """12 (v/2)^(2/3) / l2 for v > 0: the 3D mean ratio (mean_ratio_of), the cube root by two
     Halley steps from the exponent divided by 3 (relative error below 5e-14; outside 1e-200..1e200
-    pow).  pow took 10 ns a cell, this 4 ns: the smoothing of the 357 000-tetrahedron duct
-    0.19 -> 0.16 s, the same mesh bit for bit.  Used only to compare a star with itself (the
+    pow).  pow takes 10 ns a cell, this 4 ns: the smoothing of the 357 000-tetrahedron duct takes
+    0.16 s against 0.19 s with pow, the same mesh bit for bit.  Used only to compare a star with itself (the
     guard's sums); reported qualities come from mean_ratio_of."""
     a = 0.25 * v * v
     if not (1e-200 < a < 1e200):

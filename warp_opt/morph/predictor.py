@@ -38,79 +38,14 @@ from __future__ import annotations
 
 import numpy as np
 import scipy.sparse as sp
-import qdldl
 from numba import njit
 
-from ..mesh import Mesh
-from . import amg, cholesky, fem
-from .units import UnitMap
-
-
-class _Ldl:
-    """QDLDL: a simplicial LDL^T after its own approximate minimum degree ordering, for the
-    smaller systems, where it beats the supernodal Cholesky (see _Factor)."""
-
-    def __init__(self, a: sp.csc_matrix):
-        self.pattern = (a.indptr, a.indices)
-        # tag: where each entry of the upper triangle comes from in a.data (+1).  QDLDL factorises
-        # the upper triangle; given only that (upper=True) it skips its own scipy triu of the
-        # whole matrix on every update (1.2 ms per design of the optimisation case)
-        tag = sp.triu(sp.csc_matrix((np.arange(1, a.nnz + 1, dtype=float), a.indices, a.indptr), shape=a.shape),
-                      format="csc")
-        tag.sort_indices()
-        self._take = tag.data.astype(np.int64) - 1
-        self._upper = sp.csc_matrix((a.data[self._take], tag.indices, tag.indptr), shape=a.shape)
-        self._ldl = qdldl.Solver(self._upper, upper=True)
-
-    def refactor(self, a: sp.csc_matrix) -> None:
-        self._upper.data[:] = a.data[self._take]
-        self._ldl.update(self._upper, upper=True)
-
-    def solve(self, b: np.ndarray) -> np.ndarray:
-        if b.ndim == 1:
-            return self._ldl.solve(np.ascontiguousarray(b))
-        return np.stack([self._ldl.solve(np.ascontiguousarray(b[:, j])) for j in range(b.shape[1])], axis=1)
-
-
-class _Factor:
-    """Sparse direct solver of a symmetric positive definite predictor matrix.
-
-    From ``SUPERNODAL_FROM`` unknowns, the supernodal Cholesky of :mod:`.cholesky` after a
-    geometric nested dissection of the unknowns' points (:mod:`.ordering`); below, QDLDL.
-    Measured side by side on the cascade's matrices (docs/generated/factorisations.md), from
-    scratch, numerically re-factorised, and a solve of two right-hand sides:
-
-    * 650 000 unknowns: 1.35, 0.65 and 0.11 s against QDLDL's 3.51, 2.43 and 0.12 s;
-    * 54 000 (the 160 000-node cascade's region): 59, 21 and 5.2 ms against 69, 33 and 4.6 ms;
-    * 15 000: 13, 4.2 and 1.2 ms against 15, 6.1 and 0.9 ms;
-    * 5 300: 4.0, 1.1 and 0.4 ms against 4.1, 1.2 and 0.2 ms;
-    * 3 000 (cases/paper_fixed.toml): 2.4, 0.5 and 0.2 ms against 2.2, 0.6 and 0.1 ms.
-
-    Below 10 000 the nested dissection's fill is 30-50 % above AMD's and our solves are slower,
-    so QDLDL stays there (the sweeps' regions: about 1 700 unknowns).  A matrix of the same
-    pattern as the last one is re-factorised numerically only, with the same ordering: the
-    result is the same bit for bit as a fresh factorisation's."""
-
-    SUPERNODAL_FROM = 10_000
-
-    def __init__(self, a: sp.spmatrix, points):
-        self._f = None
-        self.refactor(a, points)
-
-    def refactor(self, a: sp.spmatrix, points) -> None:
-        """points(): the unknowns' coordinates, asked for only when a new pattern is ordered (a
-        region's re-factorisations, three per design, need none)."""
-        a = cholesky.as_csc(a)
-        f = self._f
-        if f is not None and (
-                (a.indptr is f.pattern[0] and a.indices is f.pattern[1])      # a fixed scatter's
-                or (np.array_equal(a.indptr, f.pattern[0]) and np.array_equal(a.indices, f.pattern[1]))):
-            f.refactor(a)
-            return
-        self._f = cholesky.Cholesky(a, points()) if a.shape[0] >= self.SUPERNODAL_FROM else _Ldl(a)
-
-    def solve(self, b: np.ndarray) -> np.ndarray:
-        return self._f.solve(b)
+from warp_opt.linalg import amg
+from warp_opt.linalg.factor import Factor
+from warp_opt.linalg.krylov import block_pcg
+from warp_opt.mesh.model import Mesh
+from warp_opt.morph import fem
+from warp_opt.morph.units import UnitMap
 
 
 def _have_pyamg() -> bool:
@@ -131,7 +66,7 @@ class _Block:
     re-factorisation per increment), in 3D by conjugate gradients preconditioned with the
     increment's own AMG hierarchy, from the previous increment's solution."""
 
-    def __init__(self, owner: "Predictor", p: sp.csr_matrix, comps, k0: sp.csr_matrix, ordered=None):
+    def __init__(self, owner: Predictor, p: sp.csr_matrix, comps, k0: sp.csr_matrix, ordered=None):
         self.owner, self.p, self.pt, self.comps = owner, p.tocsr(), p.T.tocsr(), comps
         # when the unknowns are numbered colour by colour: (the colour, the unit) of each
         self.ordered = ordered
@@ -151,7 +86,7 @@ class _Block:
         if self.owner.solver != "lu":
             self.ref = None
         # an LU of the region's matrix is kept: when the next design's region has the same
-        # pattern, _Factor.refactor redoes only the numeric factorisation, whose result is the
+        # pattern, Factor.refactor redoes only the numeric factorisation, whose result is the
         # same bit for bit as a fresh one's (the ordering depends on the pattern alone)
 
     @property
@@ -181,7 +116,7 @@ class _Block:
         if self.lu0 is None and self.amg0 is None:
             self.owner.stats["factorisations"] += 1
             if self.owner.solver == "lu":
-                self.lu0 = _Factor(self.a0, lambda: self.coords(self.p))
+                self.lu0 = Factor(self.a0, lambda: self.coords(self.p))
             else:
                 self.amg0 = self.owner._amg(self.a0, self.ordered)
         return self.lu0 if self.lu0 is not None else self.amg0
@@ -284,7 +219,7 @@ class _Block:
             o.stats["factorisations"] += 1
             points = lambda: self.coords(self.pl)      # noqa: E731
             if self.ref is None:
-                self.ref = _Factor(a, points)
+                self.ref = Factor(a, points)
             else:
                 self.ref.refactor(a, points)
             sol = self.ref.solve(rhs)
@@ -293,7 +228,7 @@ class _Block:
             # aggregation), the later ones (the same pattern) that hierarchy's aggregates and
             # prolongators with their own coarse matrices (amg.galerkin); CG starts from the
             # previous increment's solution.  The 536 000-tetrahedron wedge: 9, 9 and 9 CG
-            # iterations either way, 0.73 -> 0.67 s a design, side by side; reusing the first
+            # iterations either way, 0.67 s a design against 0.73 s, side by side; reusing the first
             # increment's whole hierarchy, coarse matrices too, made them 9, 16 and 26
             o.stats["factorisations"] += 1
             colours = None if self.ordered is None else tuple(v[self.local] for v in self.ordered)
@@ -305,20 +240,13 @@ class _Block:
             if start is None:
                 # the first increment from the linear solution's: known holds it on every entry, and
                 # an unknown is its entries' projection on the unit's (orthonormal) basis, averaged
-                # over the unit's copies (45 -> 41 iterations for the wedge, -7 % per design)
+                # over the unit's copies (41 CG iterations for the wedge against 45 from zero, 7 % per design)
                 copies = self.plt.multiply(self.plt) @ np.ones(known.shape[0])
                 start = (self.plt @ known) / copies[:, None]
             sol, iterations, _ = o._pcg(self.ref, a, rhs, x0=start, maxiter=o.cg_maxiter)
             o.stats["cg_iterations"] += iterations
         self.last = sol
         return fixed + self.pl @ sol
-
-
-def _apply(ref, r: np.ndarray) -> np.ndarray:
-    """A reference operator's (approximate) inverse: exact LU, or one AMG V-cycle on every column."""
-    if isinstance(ref, amg.VCycle):
-        return ref.apply(r)
-    return ref.solve(np.ascontiguousarray(r))
 
 
 @njit(cache=True)
@@ -468,47 +396,7 @@ class Predictor:
 
     # -- solve -----------------------------------------------------------------------
     def _pcg(self, ref, a, b: np.ndarray, maxiter: int | None = None, x0=None):
-        """Global conjugate gradients on A X = B (all columns, shared step sizes), preconditioned
-        by a reference operator (an LU or an AMG hierarchy).
-
-        The step sizes come from Frobenius inner products, so the iterates are equivariant
-        under any rotation or reflection mixing the columns (B -> B R gives X -> X R);
-        separate CGs per column would break the morph's equivariance at the level of the
-        tolerance.  Hand-written: one preconditioner call serves every column.
-
-        With an AMG hierarchy the iteration runs in the hierarchy's own (colour) numbering of
-        the unknowns, so no V-cycle renumbers its input and output (0.05 s per design on the
-        1.2 M-tetrahedron duct)."""
-        precondition = lambda v: _apply(ref, v)       # noqa: E731
-        back = None
-        if isinstance(ref, amg.VCycle) and ref.order is not None:
-            a, b, back, precondition = ref.fine, ref.to_cycle(b), ref.from_cycle, ref.apply_ordered
-            x0 = None if x0 is None else ref.to_cycle(x0)
-        x, it, converged = self._cg(precondition, a, b, maxiter or self.cg_maxiter, x0)
-        return (x if back is None else back(x)), it, converged
-
-    def _cg(self, precondition, a, b: np.ndarray, maxiter: int, x0):
-        x = precondition(b) if x0 is None else x0.copy()
-        r = b - amg.product(a, x)
-        z = precondition(r)
-        p = z.copy()
-        rz = float(amg.dot(r, z))
-        target = self.rtol * amg.norm(b)
-        for it in range(1, maxiter + 1):
-            if amg.norm(r) <= target:
-                return x, it - 1, True
-            q = amg.product(a, p)
-            pq = float(amg.dot(p, q))
-            if pq <= 0.0:
-                break
-            alpha = rz / pq
-            x += alpha * p
-            r -= alpha * q
-            z = precondition(r)
-            rz_new = float(amg.dot(r, z))
-            p = z + (rz_new / rz) * p
-            rz = rz_new
-        return x, maxiter, bool(amg.norm(r) <= target)
+        return block_pcg(ref, a, b, self.rtol, maxiter or self.cg_maxiter, x0)
 
     def _linear(self, du: np.ndarray) -> np.ndarray:
         """The base (linear) predictor's displacement of every node for boundary increments du."""

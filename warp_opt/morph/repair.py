@@ -15,7 +15,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from .kernels import apply_move, cell_quality, edge_stats, frame_check, max_star_size, project, star_frame
+from warp_opt.morph.kernels import apply_move, cell_quality, edge_stats, frame_check, max_star_size, project, star_frame
 
 
 @njit(cache=True)
@@ -84,7 +84,7 @@ def repair(x: np.ndarray, cells: np.ndarray, units, quality: np.ndarray, thresho
     The target is ``margin * threshold``, so that a repaired mesh does not sit exactly on
     the threshold (a re-read file or another solver's quality formula differs in the last
     digits)."""
-    from ..quality import mean_ratio
+    from warp_opt.mesh.quality import mean_ratio
     q = quality
     threshold = margin * threshold
     for n in range(max_passes):

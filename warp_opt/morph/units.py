@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit, prange
 
-from ..mesh import Topology
+from warp_opt.mesh.model import Topology
 
 
 @dataclass(frozen=True)
@@ -176,7 +176,7 @@ def build_units(topology: Topology, node_unit: np.ndarray, basis: np.ndarray,
 
     Each star's cells are copied out in visiting order: a sweep reads a unit's star as one
     contiguous block instead of one random row of the cell array per cell (3D, 1.2 M
-    tetrahedra, in the sweep's colour order: 1.9 -> 0.5 us per star gathered; 64 bytes per
+    tetrahedra, in the sweep's colour order: 0.5 us per star gathered against 1.9 us; 64 bytes per
     tetrahedron).  One compiled pass, units in parallel: 0.09 s for the 1.2 M-tetrahedron duct
     as numbered, 0.12 s in the sweep's order (numpy's grouping by unit took 0.11 s).
     """

@@ -1,0 +1,71 @@
+"""The parsed case file and the tables every kind shares.
+
+A case kind (:class:`CaseKind`) declares its own tables and its builder; the registry of
+kinds is :data:`warp_opt.cases.KINDS`.  docs/cases.md documents every key.
+"""
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+from warp_opt.mesh.boundary import FREE, SLIDE, Treatment
+from warp_opt.util.schema import REQUIRED
+
+# table -> {key: (type, default)}; a default of REQUIRED must be given; None: validated elsewhere.
+COMMON = {
+    "case": {"name": (str, REQUIRED), "description": (str, ""), "kind": (str, "cascade2d"),
+             "mode": (str, "fixed"), "min_quality": (float, 0.01)},
+    "mesh": {"size": (float, 1.0), "n_points": (int, 200), "h_far": (float, 0.0), "growth": (float, 1.15),
+             "algorithm": (str, ""), "h": (float, 0.0)},
+    "morph": {"method": (str, "constrained"), "predictor_steps": (int, 4), "fade": (float, 0.0),
+              "check": (bool, True)},
+    # planar groups whose nodes slide within their plane (end walls, inlet/outlet planes, symmetry)
+    "boundary": {"slide": (list, []), "free": (list, [])},
+    # free-form tables validated by their consumers (warp_opt.optimize.spec, warp_opt.evaluate)
+    "optimization": None,
+    "evaluator": None,
+}
+FREE_FORM = ("optimization", "evaluator")
+
+
+@dataclass
+class Case:
+    """A parsed, validated case file."""
+
+    path: Path
+    name: str
+    kind: str
+    mode: str
+    min_quality: float
+    tables: dict
+    text: str = ""
+
+    def table(self, name: str) -> dict:
+        return self.tables.get(name, {})
+
+
+@dataclass(frozen=True)
+class CaseKind:
+    """One kind of case: its own tables, how they are checked and how a case is built.
+
+    tables : {table: schema or None (checked by ``check_table``)};
+    check_table(name, values) -> dict : the kind's own check of a ``None``-schema table;
+    check(tables) : cross-table checks after every table passed, raising InputError;
+    build(case, threads=1, overrides=None, mesh=None, base=None) -> the built case.
+    """
+
+    name: str
+    tables: dict
+    build: Callable
+    check_table: Callable | None = None
+    check: Callable | None = None
+
+
+def with_boundary_table(case: Case, treatment: Treatment) -> Treatment:
+    """Add the case's [boundary] slide / free groups to a mode's treatment."""
+    b = case.table("boundary")
+    groups = dict(treatment.groups)
+    groups.update({name: SLIDE for name in b.get("slide", [])})
+    groups.update({name: FREE for name in b.get("free", [])})
+    return Treatment(groups=groups, tie_periodic=treatment.tie_periodic, default=treatment.default)

@@ -1,0 +1,110 @@
+"""``warp-opt morph``: adapt a mesh file to prescribed boundary motions."""
+from __future__ import annotations
+
+import json
+
+import numpy as np
+
+from warp_opt.cli.common import OrderedMotions, finite, load_npy, number
+from warp_opt.errors import InputError
+
+
+def _motion_from_args(mesh, args):
+    from warp_opt.mesh.boundary import BoundaryMotion, Rotate, Translate, displacement_motion
+
+    motions = []
+    for kind, spec in args.motions or []:
+        if kind == "translate":
+            group, *nums = spec
+            if len(nums) != mesh.dim:
+                raise InputError(f"--translate {group}: expected {mesh.dim} numbers for a "
+                                 f"{mesh.dim}D mesh, got {len(nums)}")
+            motions.append(Translate(mesh.group(group).nodes, np.array([number(v, "--translate") for v in nums])))
+        elif kind == "rotate":
+            group, *nums = spec
+            if len(nums) != 3:
+                raise InputError(f"--rotate {group}: expected DEG CX CY, got {len(nums)} numbers")
+            deg, cx, cy = (number(v, "--rotate") for v in nums)
+            center = np.array([cx, cy] + [0.0] * (mesh.dim - 2))
+            motions.append(Rotate(mesh.group(group).nodes, deg, center))
+        else:
+            from warp_opt.geometry.mapping import map_contour_file
+            motions.append(map_contour_file(mesh, *spec))
+    if args.displace:
+        motions.append(displacement_motion(mesh, load_npy(args.displace)))
+    return BoundaryMotion(motions)
+
+
+def _treatment(mesh, args):
+    from warp_opt.mesh.modes import treatment_for_mode
+    return treatment_for_mode(mesh, args.mode, periodic=args.periodic)
+
+
+def cmd_morph(args) -> int:
+    from warp_opt.io import read_mesh, write_mesh
+    from warp_opt.morph import Morpher
+    from warp_opt.optimize.progress import Progress
+
+    mesh = read_mesh(args.mesh)
+    motion = _motion_from_args(mesh, args)
+    treatment = _treatment(mesh, args)
+    morpher = Morpher(mesh, treatment, method=args.method, min_quality=args.min_quality)
+    with Progress("morph", not args.json) as bar:
+        result = morpher.morph(motion, progress=bar)
+    rep = result.report
+    out = rep.as_dict()
+    out.pop("inverted_history")
+    out["periodic_error"] = max([p.error(result.mesh.points) for p in result.mesh.periodic], default=0.0)
+    out["output"] = None
+    if args.out and (rep.valid or args.force):
+        data = {}
+        if not args.out.lower().endswith((".su2", ".msh")):   # only VTK-like formats hold fields
+            data = {"point_data": {"displacement": result.mesh.points - mesh.points},
+                    "cell_data": {"quality": result.quality}}
+        write_mesh(args.out, result.mesh, **data)
+        out["output"] = args.out
+    if args.json:
+        print(json.dumps(out))
+    else:
+        q0, q = rep.initial_quality, rep.quality
+        status = "valid" if rep.valid else f"NOT valid: {rep.reason}"
+        print(f"{rep.nodes} nodes, {rep.cells} cells: {status}")
+        print(f"  quality mean/std/min  initial {q0['mean']:.4f}/{q0['std']:.4f}/{q0['min']:.4f}"
+              f"  final {q['mean']:.4f}/{q['std']:.4f}/{q['min']:.4f}")
+        print(f"  inverted: {rep.inverted_prescribed} after the prescribed motion, "
+              f"{rep.inverted_predictor} after the predictor, {rep.inverted} at the end")
+        print(f"  {rep.iterations} sweeps in {rep.substeps} sub-step(s), {rep.seconds:.3f} s "
+              f"(set-up {rep.setup_seconds:.3f} s)")
+        if out["output"]:
+            print(f"  written: {out['output']}")
+        elif args.out:
+            print("  no output written (use --force to write an invalid mesh)")
+    return 0 if rep.valid else 1
+
+
+def add_command(sub):
+    from warp_opt.morph.driver import METHODS
+
+    p = sub.add_parser("morph", help="adapt a mesh to a prescribed boundary motion")
+    p.add_argument("mesh", help="input mesh (.msh, .su2, .vtu, .mesh, ...)")
+    p.add_argument("--translate", nargs="+", action=OrderedMotions, dest="motions", metavar=("GROUP", "D"),
+                   help="translate GROUP by DX DY [DZ] (repeatable)")
+    p.add_argument("--rotate", nargs="+", action=OrderedMotions, dest="motions", metavar=("GROUP", "X"),
+                   help="rotate GROUP by DEG counter-clockwise about (CX, CY) (repeatable)")
+    p.add_argument("--displace", metavar="FILE.npy",
+                   help="(N, dim) prescribed displacement of boundary nodes (interior rows ignored)")
+    p.add_argument("--boundary-file", nargs=2, action=OrderedMotions, dest="motions", metavar=("GROUP", "FILE"),
+                   help="new contour for GROUP (x y per line), mapped by arc length from the leading edge")
+    p.add_argument("--method", choices=METHODS, default="constrained")
+    p.add_argument("--mode", default="fixed", choices=("fixed", "free-periodic", "free-all"),
+                   help="treatment of the outer boundary (default fixed)")
+    p.add_argument("--periodic", nargs=2, metavar=("GROUP_A", "GROUP_B"),
+                   help="periodic groups, for meshes whose pairs are not stored in the file")
+    p.add_argument("--min-quality", type=finite, default=0.01, metavar="Q",
+                   help="validity threshold on the mean-ratio quality (default 0.01)")
+    p.add_argument("--out", metavar="FILE", help="output mesh; format from the extension")
+    p.add_argument("--force", action="store_true", help="write the output even if it is not valid")
+    p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
+    p.set_defaults(func=cmd_morph)
+
+

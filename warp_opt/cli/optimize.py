@@ -1,0 +1,225 @@
+"""The pipeline subcommands of ``warp-opt``: ``optimize`` and ``sweep`` (``evaluate`` and ``bench``
+add themselves to :data:`ADDERS`).
+
+They compose the library (problem, sweep, store, parallel) and write the run directory's
+human-facing outputs: CSV, the best / worst designs with their meshes, PNG figures.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+
+from warp_opt import plotting
+from warp_opt.errors import InputError
+from warp_opt.util.atomic import atomic_write_text
+
+
+def _positive_int(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not an integer: '{text}'") from None
+    if v < 1:
+        raise argparse.ArgumentTypeError(f"must be at least 1, got {v}")
+    return v
+
+
+def _int(text: str) -> int:
+    try:
+        return int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not an integer: '{text}'") from None
+
+
+def _default_dir(case, kind: str) -> Path:
+    return Path("runs") / f"{case.name}-{kind}-{time.strftime('%Y%m%d-%H%M%S')}"
+
+
+def _add_parallel(p) -> None:
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("--workers", type=_positive_int, default=None, metavar="N",
+                   help="evaluate on N local worker processes (Dask); default 1: in this process")
+    g.add_argument("--scheduler", metavar="ADDRESS",
+                   help="use the Dask cluster of this scheduler, e.g. tcp://10.0.0.5:8786")
+
+
+def _write_design(problem, x, folder: Path, stem: str, figure: bool = False) -> dict:
+    """Re-evaluate x here (deterministic), write its mesh (.msh) and record (.json)."""
+    from warp_opt.io import write_mesh
+
+    folder.mkdir(parents=True, exist_ok=True)
+    d = problem.evaluate_design(x, keep_mesh=True)
+    entry = {"record": d.record, "mesh": None, "figure": None}
+    if d.mesh is not None:
+        path = folder / f"{stem}.msh"
+        write_mesh(path, d.mesh)
+        entry["mesh"] = str(path)
+        if figure:
+            ctx = problem.context
+            plotting.mesh_before_after(ctx.mesh, d.mesh, ctx.morpher.initial_quality, d.quality,
+                                      folder / f"{stem}.png", title=f"{stem}: {d.record['status']}")
+            entry["figure"] = str(folder / f"{stem}.png")
+    atomic_write_text(folder / f"{stem}.json", json.dumps(entry, indent=1))
+    entry["quality"] = d.quality
+    return entry
+
+
+# -- optimize ----------------------------------------------------------------------------------
+def cmd_optimize(args) -> int:
+    from warp_opt.cases import load_case
+    from warp_opt.optimize.loop import run_optimization
+    from warp_opt.optimize.parallel import make_runner
+    from warp_opt.optimize.problem import CascadeProblem
+    from warp_opt.optimize.progress import Progress
+    from warp_opt.optimize.store import ResultStore
+
+    t0 = time.perf_counter()
+    case = load_case(args.case)
+    if args.resume and args.out and Path(args.out).resolve() != Path(args.resume).resolve():
+        raise InputError("--resume DIR continues the run in DIR: do not give another --out")
+    directory = Path(args.resume or args.out or _default_dir(case, "optimize"))
+    with make_runner(args.workers, args.scheduler) as runner:
+        problem = CascadeProblem(case, runner=runner, workdir=directory / "work")
+        problem.prepare()
+        with Progress(f"optimize {case.name}", not args.json) as bar:
+            result = run_optimization(problem, directory, algorithm=args.algorithm, pop_size=args.pop,
+                                      generations=args.gen, seed=args.seed, resume=bool(args.resume),
+                                      progress=bar)
+        workers = runner.workers
+    with ResultStore(directory) as store:
+        csv_path = store.export_csv(directory / "evaluations.csv", problem.variable_names,
+                                    problem.objective_names, problem.constraint_names)
+        records = store.records()
+    # the best designs, spread along the front, re-evaluated here for their meshes
+    n = len(result.X)
+    picks = sorted(set(np.round(np.linspace(0, n - 1, min(problem.spec.best, n))).astype(int).tolist())) \
+        if problem.spec.best and n else []
+    best = [_write_design(problem, result.X[i], directory / "best", f"design_{k:02d}") for k, i in enumerate(picks)]
+    reproduced = all(np.array_equal(b["record"]["F"], result.F[i]) for b, i in zip(best, picks))
+    figures = []
+    if problem.n_obj >= 2:
+        figures.append(plotting.optimization_front(records, result, problem.objective_names, directory / "front.png"))
+    else:
+        figures.append(plotting.optimization_convergence(records, problem.objective_names[0], directory / "convergence.png"))
+    figures.append(plotting.design_quality(records, case.min_quality, directory / "quality.png",
+                                 {f"best design {k}": b["quality"] for k, b in enumerate(best)
+                                  if b["quality"] is not None}))
+    report = {
+        "case": case.name, "out": str(directory),
+        "settings": json.loads((directory / "run.json").read_text())["settings"],
+        "variables": list(problem.variable_names), "objectives": list(problem.objective_names),
+        "constraints": list(problem.constraint_names),
+        "F": result.F.tolist(), "X": result.X.tolist(), "G": result.G.tolist(), "feasible": result.feasible,
+        "evaluations": result.evaluations, "computed": result.computed, "generations": result.generations,
+        "workers": workers, "seconds": result.seconds, "total_seconds": time.perf_counter() - t0,
+        "best": [b["mesh"] for b in best], "best_reproduced": reproduced, "csv": str(csv_path),
+        "figures": [str(f) for f in figures],
+    }
+    if args.json:
+        print(json.dumps(report))
+    else:
+        print(f"{case.name}: {result.evaluations} evaluations ({result.computed} computed now), "
+              f"{result.generations} generations, {result.seconds:.1f} s on {workers} worker(s)")
+        print(f"  {len(result.F)} {'non-dominated feasible' if result.feasible else 'least infeasible'} "
+              f"design(s); {', '.join(problem.objective_names)}:")
+        for f in result.F[:10]:
+            print("    " + "  ".join(f"{v:.6g}" for v in f))
+        print(f"  written: {directory}/evaluations.sqlite, evaluations.csv, best/, "
+              + ", ".join(Path(f).name for f in figures))
+    return 0
+
+
+def _add_optimize(sub):
+    from warp_opt.optimize.spec import ALGORITHMS
+    p = sub.add_parser("optimize", help="evolutionary shape optimisation of a case (pymoo), crash-safe")
+    p.add_argument("case", help="case file with [optimization] and [evaluator], e.g. cases/compressor_cascade.toml")
+    p.add_argument("--algorithm", choices=ALGORITHMS, default=None,
+                   help="nsga2 (several objectives) or ga (one objective); default from the case")
+    p.add_argument("--pop", type=_positive_int, default=None, metavar="N", help="population size")
+    p.add_argument("--gen", type=_positive_int, default=None, metavar="N", help="number of generations")
+    p.add_argument("--seed", type=_int, default=None, metavar="S", help="random seed")
+    _add_parallel(p)
+    p.add_argument("--out", metavar="DIR", help="run directory (default runs/<case>-optimize-<time>)")
+    p.add_argument("--resume", metavar="DIR", help="continue the run in DIR (killed or finished)")
+    p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
+    p.set_defaults(func=cmd_optimize)
+
+
+# -- sweep -------------------------------------------------------------------------------------
+def cmd_sweep(args) -> int:
+    from warp_opt.cases import load_case
+    from warp_opt.optimize.parallel import make_runner
+    from warp_opt.optimize.problem import CascadeProblem
+    from warp_opt.optimize.progress import Progress
+    from warp_opt.optimize.store import ResultStore, read_run, write_run
+    from warp_opt.optimize.sweep import run_sweep, worst_designs
+    from warp_opt.version import __version__
+
+    t0 = time.perf_counter()
+    case = load_case(args.case)
+    directory = Path(args.out or _default_dir(case, "sweep"))
+    if read_run(directory) is not None:
+        raise InputError(f"{directory} already holds a run: choose another --out")
+    with make_runner(args.workers, args.scheduler) as runner:
+        problem = CascadeProblem(case, runner=runner, workdir=directory / "work")
+        problem.prepare()
+        directory.mkdir(parents=True, exist_ok=True)
+        write_run(directory, {"kind": "sweep", "version": __version__, "case_path": str(case.path),
+                              "case_text": case.text, "samples": args.samples, "seed": args.seed})
+        with ResultStore(directory) as store, Progress(f"sweep {case.name}", not args.json) as bar:
+            result = run_sweep(problem, args.samples, args.seed, store, bar)
+            csv_path = store.export_csv(directory / "evaluations.csv", problem.variable_names,
+                                        problem.objective_names, problem.constraint_names)
+        workers = runner.workers
+    worst = [dict(sample=int(i), **{k: v for k, v in _write_design(
+        problem, result.X[i], directory / "worst", f"sample_{i:04d}", figure=True).items()
+        if k in ("mesh", "figure")}, status=result.records[i]["status"],
+        quality_min=result.records[i]["quality"].get("min"), reason=result.records[i]["reason"])
+        for i in worst_designs(result.records, problem.spec.worst)]
+    figure = plotting.design_quality(result.records, case.min_quality, directory / "quality.png")
+    summary = dict(result.summary)
+    summary.update(case=case.name, out=str(directory), seed=args.seed, workers=workers,
+                   variables=list(problem.variable_names), worst=worst, csv=str(csv_path), figures=[str(figure)],
+                   total_seconds=time.perf_counter() - t0)
+    if args.json:
+        print(json.dumps(summary))
+    else:
+        s = summary
+        q = s["quality_min"]
+        print(f"{case.name}: {s['samples']} samples in {s['seconds']:.1f} s on {workers} worker(s): "
+              f"{s['feasible_geometry']} geometrically feasible ({100 * s['feasible_fraction']:.0f} %), "
+              f"{s['valid_meshes']} valid meshes, {s['invalid_meshes']} invalid, {s['failed']} failed")
+        if q["min"] is not None:
+            print(f"  minimum cell quality over the designs: min {q['min']:.4f}, p5 {q['p5']:.4f}, "
+                  f"median {q['median']:.4f}")
+        for reason, count in list(s["reasons"].items())[:6]:
+            print(f"  {count:5d}  {reason}")
+        print(f"  written: {directory}/evaluations.sqlite, evaluations.csv, worst/, quality.png")
+    return 0 if summary["failed"] == 0 and summary["invalid_meshes"] == 0 else 1
+
+
+def _add_sweep(sub):
+    p = sub.add_parser("sweep", help="design-space robustness sweep: every design meshed or rejected, counted")
+    p.add_argument("case", help="case file with [optimization] variables, e.g. cases/compressor_cascade.toml")
+    p.add_argument("--samples", type=_positive_int, required=True, metavar="N", help="number of designs")
+    p.add_argument("--seed", type=_int, default=0, metavar="S", help="seed of the Latin hypercube (default 0)")
+    _add_parallel(p)
+    p.add_argument("--out", metavar="DIR", help="output directory (default runs/<case>-sweep-<time>)")
+    p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
+    p.set_defaults(func=cmd_sweep)
+
+
+#: subcommand adders, called in order by :func:`add_commands`; ``evaluate`` and ``bench``
+#: append theirs here.
+ADDERS: list = [_add_optimize, _add_sweep]
+
+
+def add_command(sub) -> None:
+    """Add the pipeline subcommands to the ``warp-opt`` subparsers."""
+    for adder in ADDERS:
+        adder(sub)
+

@@ -1,0 +1,115 @@
+"""Turn what a reader found (points, element blocks, periodic node pairs) into a Mesh.
+
+Every reader ends here, so the rules are the same for all formats: the top-dimensional
+blocks must be simplices of one kind, triangles with z == 0 everywhere make a 2D mesh,
+lower-dimensional blocks carrying group names become boundary groups, the rest is ignored.
+"""
+from __future__ import annotations
+
+import re
+
+import numpy as np
+
+from warp_opt.errors import InputError
+from warp_opt.mesh.model import BoundaryGroup, Mesh, PeriodicPair
+
+_DIM = {"vertex": 0, "line": 1, "triangle": 2, "quad": 2, "polygon": 2,
+        "tetra": 3, "hexahedron": 3, "wedge": 3, "pyramid": 3}
+SIMPLEX = {2: "triangle", 3: "tetra"}
+FACET = {2: "line", 3: "triangle"}
+
+
+def cell_dim(cell_type: str) -> int:
+    """Topological dimension of a meshio cell type ("triangle6" -> 2)."""
+    return _DIM.get(re.sub(r"\d+$", "", cell_type), 0)
+
+
+def runs(keys) -> list[tuple[object, slice]]:
+    """Consecutive runs of equal keys, in order: [(key, slice), ...]."""
+    out, start = [], 0
+    for i in range(1, len(keys) + 1):
+        if i == len(keys) or keys[i] != keys[start]:
+            out.append((keys[start], slice(start, i)))
+            start = i
+    return out
+
+
+def build_mesh(path: str, points, blocks, periodic=None) -> Mesh:
+    """Make the Mesh of a file; every problem is an InputError naming ``path``.
+
+    points : (N, 2|3) float array, in file order.
+    blocks : list of (meshio cell type, (n, k) int array of node indices, tuple of group
+        names), in file order.  Names matter for facet blocks only.
+    periodic : (P, 2) int array of (slave, master) node indices, or None.
+    """
+    points = np.asarray(points, dtype=np.float64)
+    n = len(points)
+    bad = ~np.isfinite(points).all(axis=1)
+    if bad.any():
+        raise InputError(f"{path}: non-finite coordinates (first at node {np.flatnonzero(bad)[0]})")
+    for cell_type, conn, _ in blocks:
+        wrong = (conn < 0) | (conn >= n)
+        if wrong.any():
+            raise InputError(f"{path}: a {cell_type} element refers to node {conn[wrong][0]}, "
+                             f"but the file has {n} nodes")
+    dims = [cell_dim(t) for t, _, _ in blocks]
+    top = max(dims, default=0)
+    if top < 2:
+        found = ", ".join(sorted({t for t, _, _ in blocks})) or "none"
+        raise InputError(f"{path}: no triangles or tetrahedra (cell types found: {found})")
+    top_types = sorted({t for (t, _, _), d in zip(blocks, dims) if d == top})
+    if top_types != [SIMPLEX[top]]:
+        raise InputError(f"{path}: unsupported or mixed cell types {', '.join(top_types)}; "
+                         f"warp-opt needs only triangles (2D) or only tetrahedra (3D)")
+    if top == 2 and points.shape[1] == 3:
+        if np.any(points[:, 2] != 0):
+            raise InputError(f"{path}: surface meshes are not supported (triangles with z != 0)")
+        points = points[:, :2]
+    widths = {SIMPLEX[top]: top + 1, FACET[top]: top}
+    for cell_type, conn, _ in blocks:
+        if cell_type in widths and conn.shape[1] != widths[cell_type]:
+            raise InputError(f"{path}: {cell_type} elements with {conn.shape[1]} nodes "
+                             f"instead of {widths[cell_type]}")
+    cells = np.concatenate([c for (t, c, _) in blocks if t == SIMPLEX[top]])
+    facets: dict[str, list] = {}
+    for cell_type, conn, names in blocks:
+        if cell_type == FACET[top]:
+            for name in names:
+                facets.setdefault(name, []).append(conn)
+    groups = {name: BoundaryGroup(name, np.concatenate(f)) for name, f in facets.items()}
+    if periodic is not None and len(periodic) and (periodic.min() < 0 or periodic.max() >= n):
+        raise InputError(f"{path}: the periodic node pairs refer to nodes that are not in the file")
+    pairs = [] if periodic is None or not len(periodic) else periodic_pairs(points, periodic, groups)
+    try:
+        return Mesh(points, cells, groups, pairs)
+    except InputError as e:  # includes TangledMeshError, whose type is kept
+        raise type(e)(f"{path}: {e}") from None
+
+
+def periodic_pairs(points: np.ndarray, pairs: np.ndarray, groups: dict) -> list[PeriodicPair]:
+    """Group (slave, master) node pairs by translation into PeriodicPairs.
+
+    points : (N, d); pairs : (P, 2) int array, duplicates allowed (gmsh lists a corner
+    under both its point entity and its curve).  Translations equal to 1e-6 of the
+    bounding box are one pair; pairs come in the order their translation first appears.
+    """
+    _, first = np.unique(pairs, axis=0, return_index=True)
+    pairs = pairs[np.sort(first)]
+    shift = points[pairs[:, 0]] - points[pairs[:, 1]]
+    scale = np.ptp(points, axis=0).max() or 1.0
+    key = np.round(shift / scale, 6) + 0.0  # + 0.0 turns -0.0 into 0.0 for np.unique
+    _, first, inverse = np.unique(key, axis=0, return_index=True, return_inverse=True)
+    inverse = inverse.ravel()
+    out = []
+    for k in np.argsort(first):
+        sel = inverse == k
+        upper, lower = pairs[sel, 0], pairs[sel, 1]
+        out.append(PeriodicPair(lower, upper, shift[sel].mean(axis=0),
+                                _owner(lower, groups), _owner(upper, groups)))
+    return out
+
+
+def _owner(nodes: np.ndarray, groups: dict) -> str:
+    """The one group holding all ``nodes``, or "" if none or several do."""
+    names = [name for name, g in groups.items() if np.isin(nodes, g.nodes).all()]
+    return names[0] if len(names) == 1 else ""

@@ -1,0 +1,341 @@
+"""The Mesh: fixed topology, replaceable geometry, named boundary groups, periodic pairs.
+
+A :class:`Mesh` holds one block of simplices (triangles in 2D, tetrahedra in 3D),
+positively oriented.  Its :class:`Topology` (adjacency, node-to-cell incidence,
+boundary facets) depends on the cells only, is computed once and shared by every
+mesh made with :meth:`Mesh.with_points`: a morph replaces the geometry, never
+the topology (the meshplex habit).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from functools import cached_property
+
+import numpy as np
+
+from warp_opt.errors import InputError, TangledMeshError
+
+# The facets of a simplex, as local vertex indices, ordered so that for a
+# positively oriented cell each facet's induced orientation points outward.
+_FACETS = {
+    2: np.array([[1, 2], [2, 0], [0, 1]]),
+    3: np.array([[1, 2, 3], [0, 3, 2], [0, 1, 3], [0, 2, 1]]),
+}
+
+
+def signed_volumes(points: np.ndarray, cells: np.ndarray) -> np.ndarray:
+    """Signed area (2D) or volume (3D) of each cell, times 2! or 3! (no factorial).
+
+    points : (N, d) float array; cells : (M, d+1) int array -> (M,) float array.
+    Positive for counter-clockwise triangles and right-handed tetrahedra.
+    """
+    p = points[cells]
+    e = p[:, 1:, :] - p[:, :1, :]
+    if points.shape[1] == 2:
+        return e[:, 0, 0] * e[:, 1, 1] - e[:, 0, 1] * e[:, 1, 0]
+    return np.einsum("ij,ij->i", np.cross(e[:, 0], e[:, 1]), e[:, 2])
+
+
+def _row_keys(rows: np.ndarray, n: int) -> np.ndarray:
+    """One int64 per row of node indices (n-ary number), or the rows themselves if that overflows.
+
+    np.unique on int64 keys is several times faster than on rows (axis=0)."""
+    if float(n) ** rows.shape[1] >= 2.0 ** 62:
+        return rows
+    key = np.zeros(len(rows), dtype=np.int64)
+    for j in range(rows.shape[1]):
+        key = key * n + rows[:, j]
+    return key
+
+
+def _unique_rows(rows: np.ndarray, n: int) -> np.ndarray:
+    key = _row_keys(rows, n)
+    if key.ndim == 2:
+        return np.unique(rows, axis=0)
+    _, first = np.unique(key, return_index=True)
+    return rows[first]
+
+
+@dataclass(frozen=True)
+class PeriodicPair:
+    """Two boundary groups matched node for node: ``x[upper] = x[lower] + translation``.
+
+    lower, upper : (K,) int arrays of node indices (lower[k] pairs with upper[k]).
+    translation : (d,) float array.
+    """
+
+    lower: np.ndarray
+    upper: np.ndarray
+    translation: np.ndarray
+    lower_name: str = ""
+    upper_name: str = ""
+
+    def error(self, points: np.ndarray) -> float:
+        """Largest deviation of any pair from the translation (absolute)."""
+        if len(self.lower) == 0:
+            return 0.0
+        d = points[self.upper] - points[self.lower] - self.translation
+        return float(np.abs(d).max())
+
+
+class Topology:
+    """Everything that depends on the cells only.  Read-only once built.
+
+    Attributes (arrays are int64):
+      n_nodes, dim
+      cells : (M, d+1)
+      edges : (E, 2) unique, sorted node pairs
+      node_ptr, node_adj : CSR node -> neighbour nodes (through an edge)
+      cell_ptr, cell_idx, cell_loc : CSR node -> incident cells, and the node's
+          local index in each of them
+      boundary_facets : (F, d) facets used by one cell only, oriented outward
+      boundary_nodes : (B,) sorted node indices on the boundary
+      is_boundary : (N,) bool
+    """
+
+    def __init__(self, cells: np.ndarray, n_nodes: int):
+        cells = np.ascontiguousarray(cells, dtype=np.int64)
+        self.cells = cells
+        self.n_nodes = int(n_nodes)
+        self.dim = cells.shape[1] - 1
+        self.cells.setflags(write=False)
+
+        # node -> cells (CSR), with the node's local index inside each cell
+        flat = cells.ravel()
+        order = np.argsort(flat, kind="stable")
+        counts = np.bincount(flat, minlength=self.n_nodes)
+        self.cell_ptr = np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)
+        self.cell_idx = (order // cells.shape[1]).astype(np.int64)
+        self.cell_loc = (order % cells.shape[1]).astype(np.int64)
+
+        # unique edges and node -> node adjacency (CSR)
+        k = cells.shape[1]
+        ii, jj = np.triu_indices(k, 1)
+        e = np.sort(np.stack([cells[:, ii].ravel(), cells[:, jj].ravel()], axis=1), axis=1)
+        self.edges = _unique_rows(e, self.n_nodes)
+        both = np.concatenate([self.edges, self.edges[:, ::-1]])
+        order = np.lexsort((both[:, 1], both[:, 0]))
+        both = both[order]
+        counts = np.bincount(both[:, 0], minlength=self.n_nodes)
+        self.node_ptr = np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)
+        self.node_adj = both[:, 1].astype(np.int64)
+
+        # facets: boundary ones are used by exactly one cell
+        loc = _FACETS[self.dim]
+        facets = cells[:, loc].reshape(-1, self.dim)
+        key = _row_keys(np.sort(facets, axis=1), self.n_nodes)
+        _, inverse, counts = np.unique(key, axis=0, return_inverse=True, return_counts=True)
+        inverse = inverse.ravel()
+        if counts.max(initial=0) > 2:
+            raise InputError("mesh is not a manifold: a facet is shared by more than two cells")
+        on_boundary = counts[inverse] == 1
+        self.boundary_facets = facets[on_boundary]
+        owner = np.repeat(np.arange(len(cells)), len(loc))
+        # interior facets: pairs of (cell, local facet) sharing the same key
+        interior = np.flatnonzero(~on_boundary)
+        by_key = interior[np.argsort(inverse[interior], kind="stable")]
+        self.facet_pairs = np.stack([owner[by_key[0::2]], owner[by_key[1::2]]], axis=1)
+        self.facet_pair_local = np.stack([by_key[0::2] % len(loc), by_key[1::2] % len(loc)], axis=1)
+        self.boundary_nodes = np.unique(self.boundary_facets)
+        self.is_boundary = np.zeros(self.n_nodes, dtype=bool)
+        self.is_boundary[self.boundary_nodes] = True
+        for name in ("edges", "node_ptr", "node_adj", "cell_ptr", "cell_idx", "cell_loc",
+                     "boundary_facets", "boundary_nodes", "is_boundary"):
+            getattr(self, name).setflags(write=False)
+
+    @property
+    def n_cells(self) -> int:
+        return len(self.cells)
+
+    @cached_property
+    def node_order(self) -> np.ndarray:
+        """The nodes in reverse Cuthill-McKee order of the node graph: neighbours close together.
+        Kernels that run over the nodes in this order read nearby points and cells one after the
+        other; gmsh numbers a tetrahedral duct's nodes so that an edge joins nodes a median of
+        25 000 apart (morph/units.sweep_order, fem.assemble_laplace)."""
+        import scipy.sparse as sp
+        from scipy.sparse.csgraph import reverse_cuthill_mckee
+        n = self.n_nodes
+        graph = sp.csr_matrix((np.ones(len(self.node_adj), dtype=np.int8), self.node_adj, self.node_ptr),
+                              shape=(n, n))
+        order = reverse_cuthill_mckee(graph, symmetric_mode=True).astype(np.int64)
+        order.setflags(write=False)
+        return order
+
+    def neighbours(self, i: int) -> np.ndarray:
+        return self.node_adj[self.node_ptr[i]:self.node_ptr[i + 1]]
+
+    def cells_of(self, i: int) -> np.ndarray:
+        return self.cell_idx[self.cell_ptr[i]:self.cell_ptr[i + 1]]
+
+    def overlapping_facets(self, points: np.ndarray) -> int:
+        """Number of interior facets whose two cells lie on the same side of it.
+
+        Independent of how cells are stored: in a valid mesh every interior facet
+        separates its two cells.  A fold or overlap shows up here.
+        """
+        if len(self.facet_pairs) == 0:
+            return 0
+        loc = _FACETS[self.dim]
+        a, b = self.facet_pairs[:, 0], self.facet_pairs[:, 1]
+        la, lb = self.facet_pair_local[:, 0], self.facet_pair_local[:, 1]
+        fa = self.cells[a][np.arange(len(a))[:, None], loc[la]]
+        # the vertex of each cell opposite the facet has the facet's local index
+        # (for both facet tables above facet k omits vertex k)
+        opp_a = self.cells[a, la]
+        opp_b = self.cells[b, lb]
+        sa = signed_volumes(points, np.concatenate([fa, opp_a[:, None]], axis=1))
+        sb = signed_volumes(points, np.concatenate([fa, opp_b[:, None]], axis=1))
+        return int(np.count_nonzero(sa * sb >= 0))
+
+
+@dataclass
+class BoundaryGroup:
+    """A named boundary group.  facets : (F, d) int array; nodes : (K,) sorted unique."""
+
+    name: str
+    facets: np.ndarray
+    nodes: np.ndarray = field(default=None)  # type: ignore[assignment]
+
+    def __post_init__(self):
+        facets = np.asarray(self.facets, dtype=np.int64)
+        if facets.ndim != 2:
+            raise InputError(f"facets of group '{self.name}' must be a 2D array, got shape {facets.shape}")
+        self.facets = facets
+        nodes = np.unique(facets) if self.nodes is None else self.nodes
+        self.nodes = np.unique(np.asarray(nodes, dtype=np.int64))
+
+
+class Mesh:
+    """A simplex mesh: points, one cell block, named boundary groups, periodic pairs.
+
+    points : (N, 2|3) float array
+    cells : (M, 3|4) int array (triangles | tetrahedra)
+    groups : {name: BoundaryGroup}; a mesh without named groups gets one group
+        ``boundary`` with every boundary facet found from the topology.
+    periodic : list of PeriodicPair
+
+    Optional metadata, kept by :meth:`with_points` (a morphed mesh is the same mesh):
+
+    blade_nodes : (n,) int array, the blade contour's nodes in contour order (cascade
+        passages made by warp-opt), else None;
+    gmsh_seconds : wall time gmsh took to generate this mesh, else None;
+    meshing_info : dict of the mesher's settings, else None.
+
+    Cells are normalised to positive orientation on construction (some files store
+    every simplex with negative volume); an already tangled mesh raises
+    :class:`TangledMeshError` unless ``check=False``.
+    """
+
+    def __init__(self, points, cells, groups=None, periodic=None, *, topology=None,
+                 check=True, orient=True, blade_nodes=None, gmsh_seconds=None, meshing_info=None):
+        points = np.ascontiguousarray(points, dtype=np.float64)
+        cells = np.asarray(cells)
+        if points.ndim != 2 or points.shape[1] not in (2, 3):
+            raise InputError(f"points must be an (N, 2) or (N, 3) array, got shape {points.shape}")
+        if cells.ndim != 2 or cells.shape[1] != points.shape[1] + 1:
+            raise InputError(
+                f"cells must be an (M, {points.shape[1] + 1}) array of simplices for "
+                f"{points.shape[1]}D points, got shape {cells.shape}")
+        if len(cells) == 0:
+            raise InputError("mesh has no cells")
+        if not np.all(np.isfinite(points)):
+            bad = int(np.flatnonzero(~np.isfinite(points).all(axis=1))[0])
+            raise InputError(f"non-finite coordinates (first at node {bad})")
+        cells = cells.astype(np.int64)
+        if cells.min() < 0 or cells.max() >= len(points):
+            raise InputError("cells refer to nodes that do not exist")
+        if topology is None and orient:
+            vol = signed_volumes(points, cells)
+            neg = vol < 0
+            if neg.any():
+                # swap the last two vertices of negatively stored cells
+                cells = cells.copy()
+                cells[neg, -2:] = cells[neg, -1:-3:-1]
+        self.points = points
+        self.topology = topology if topology is not None else Topology(cells, len(points))
+        self.groups: dict[str, BoundaryGroup] = dict(groups or {})
+        self.periodic: list[PeriodicPair] = list(periodic or [])
+        if not self.groups:
+            self.groups["boundary"] = BoundaryGroup("boundary", self.topology.boundary_facets)
+        self.blade_nodes = None if blade_nodes is None else np.asarray(blade_nodes, dtype=np.int64)
+        self.gmsh_seconds = None if gmsh_seconds is None else float(gmsh_seconds)
+        self.meshing_info = meshing_info
+        if check:
+            self.check_valid()
+
+    # -- geometry is replaceable ------------------------------------------------
+    def with_points(self, points) -> Mesh:
+        """The same topology, groups and periodic pairs with new coordinates."""
+        points = np.ascontiguousarray(points, dtype=np.float64)
+        if points.shape != self.points.shape:
+            raise InputError(f"points must have shape {self.points.shape}, got {points.shape}")
+        return Mesh(points, self.topology.cells, self.groups, self.periodic,
+                    topology=self.topology, check=False, **self.metadata())
+
+    def metadata(self) -> dict:
+        """The optional metadata, as keyword arguments of the constructor."""
+        return {"blade_nodes": self.blade_nodes, "gmsh_seconds": self.gmsh_seconds,
+                "meshing_info": self.meshing_info}
+
+    # -- convenience --------------------------------------------------------------
+    @property
+    def cells(self) -> np.ndarray:
+        return self.topology.cells
+
+    @property
+    def dim(self) -> int:
+        return self.points.shape[1]
+
+    @property
+    def n_nodes(self) -> int:
+        return len(self.points)
+
+    @property
+    def n_cells(self) -> int:
+        return len(self.topology.cells)
+
+    def group(self, name: str) -> BoundaryGroup:
+        try:
+            return self.groups[name]
+        except KeyError:
+            known = ", ".join(sorted(self.groups)) or "none"
+            raise InputError(f"unknown boundary group '{name}' (the mesh has: {known})") from None
+
+    def boundary_polyline(self, name: str) -> np.ndarray:
+        """An open boundary group's nodes in order along it, as a (K, dim) polyline (2D)."""
+        f = self.group(name).facets
+        nxt = dict(zip(f[:, 0].tolist(), f[:, 1].tolist()))
+        start = (set(nxt) - set(f[:, 1].tolist())).pop()
+        order = [start]
+        while order[-1] in nxt and len(order) <= len(f):
+            order.append(nxt[order[-1]])
+        return self.points[np.array(order)]
+
+    def volumes(self) -> np.ndarray:
+        return signed_volumes(self.points, self.cells)
+
+    def check_valid(self) -> None:
+        """Raise TangledMeshError if any cell is degenerate or cells overlap."""
+        vol = self.volumes()
+        scale = np.abs(vol).max()
+        tiny = vol <= 1e-14 * scale
+        if tiny.any():
+            raise TangledMeshError(
+                f"input mesh is tangled or degenerate: {int(tiny.sum())} of {len(vol)} cells "
+                f"have zero or negative volume (first: cell {int(np.flatnonzero(tiny)[0])})")
+        bad = self.topology.overlapping_facets(self.points)
+        if bad:
+            raise TangledMeshError(
+                f"input mesh is tangled: {bad} interior facets have both their cells on the "
+                f"same side (inverted or overlapping elements)")
+
+    @cached_property
+    def edge_lengths(self) -> np.ndarray:
+        e = self.topology.edges
+        return np.linalg.norm(self.points[e[:, 1]] - self.points[e[:, 0]], axis=1)
+
+    def __repr__(self) -> str:
+        kind = "triangles" if self.dim == 2 else "tetrahedra"
+        return (f"Mesh({self.n_nodes} nodes, {self.n_cells} {kind}, groups="
+                f"{sorted(self.groups)}, periodic={len(self.periodic)})")

@@ -1,0 +1,270 @@
+"""The 2D periodic cascade passage around a blade contour (gmsh, triangles).
+
+Conventions: x is axial (inlet at low x), y pitchwise, the pitch vector is (0, pitch)
+(3D: (0, pitch, 0)); periodic pairs satisfy ``x[upper] = x[lower] + translation`` exactly
+(the upper nodes are snapped onto the translated lower ones after gmsh copied them by the
+affine transform).
+"""
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+
+from warp_opt.errors import GeometryError, InputError
+from warp_opt.geometry.contour import self_intersections
+from warp_opt.mesh.model import Mesh
+from warp_opt.meshing.gmsh_api import (
+    ALGORITHMS_2D,
+    algorithm_option,
+    check_positive,
+    common_options,
+    finish,
+    gmsh_model,
+    threshold_field,
+    to_mesh,
+    translation_matrix,
+)
+
+
+def check_contour(contour) -> np.ndarray:
+    c = np.asarray(contour, dtype=np.float64)
+    if c.ndim != 2 or c.shape[1] != 2 or len(c) < 3:
+        raise InputError(f"contour must be an (n, 2) array with n >= 3, got shape {c.shape}")
+    if not np.isfinite(c).all():
+        raise InputError("contour has non-finite coordinates")
+    seg = np.roll(c, -1, axis=0) - c
+    length = np.hypot(seg[:, 0], seg[:, 1])
+    if length.min() <= 1e-12 * length.max():
+        i = int(np.argmin(length))
+        raise GeometryError(f"contour points {i} and {(i + 1) % len(c)} coincide "
+                            "(do not repeat the first point at the end)")
+    area = 0.5 * np.sum(c[:, 0] * np.roll(c[:, 1], -1) - np.roll(c[:, 0], -1) * c[:, 1])
+    if area <= 0:
+        raise InputError("contour must be counter-clockwise (its signed area is not positive)")
+    pairs = self_intersections(c, closed=True)
+    if len(pairs):
+        i, j = pairs[0]
+        raise GeometryError(f"contour intersects itself (segments {i} and {j})")
+    return c
+
+
+def camber_from_contour(contour, m: int = 41) -> np.ndarray:
+    """Estimate a camber line (m, 2), LE -> TE, as the midline of a closed contour.
+
+    The leading edge is point 0, the trailing edge the contour point farthest
+    from it.  Both sides are interpolated at cosine-spaced chordwise stations
+    and averaged.
+    """
+    c = check_contour(contour)
+    le = c[0]
+    ite = int(np.argmax(np.hypot(*(c - le).T)))
+    te = c[ite]
+    chord = te - le
+    s = (c - le) @ chord / (chord @ chord)
+    upper = np.arange(0, ite + 1)                          # one side, LE -> TE
+    lower = np.r_[0, np.arange(len(c) - 1, ite - 1, -1)]   # the other side, LE -> TE
+    stations = 0.5 * (1.0 - np.cos(np.linspace(0.0, np.pi, m)))
+    sides = []
+    for side in (upper, lower):
+        ss = np.maximum.accumulate(np.clip(s[side], 0.0, 1.0))
+        ss[0], ss[-1] = 0.0, 1.0
+        keep = np.r_[True, np.diff(ss) > 0]
+        ss = ss[keep]
+        ss[-1] = 1.0
+        pts = c[side][keep]
+        pts[-1] = te
+        sides.append(np.stack([np.interp(stations, ss, pts[:, k]) for k in range(2)], axis=1))
+    mid = 0.5 * (sides[0] + sides[1])
+    mid[0], mid[-1] = le, te
+    return mid
+
+
+def resample(polyline: np.ndarray, m: int) -> np.ndarray:
+    seg = np.hypot(*np.diff(polyline, axis=0).T)
+    s = np.r_[0.0, np.cumsum(seg)]
+    t = np.linspace(0.0, s[-1], m)
+    return np.stack([np.interp(t, s, polyline[:, k]) for k in range(2)], axis=1)
+
+
+def _lower_periodic_polyline(camber, pitch, x_inlet, x_outlet, shape):
+    """Key points of the lower periodic curve: list of ('line'|'spline', (k, 2) points)."""
+    shift = np.array([0.0, -0.5 * pitch])
+    if shape == "straight":
+        le, te = camber[0], camber[-1]
+        d = te - le
+        if d[0] <= 0:
+            raise GeometryError("the camber line must run from low x (LE) to high x (TE)")
+        mid = 0.5 * (le + te) + shift
+        at = lambda x: mid + d * (x - mid[0]) / d[0]  # noqa: E731
+        return [("line", np.array([at(x_inlet), at(x_outlet)]))]
+    if shape != "camber":
+        raise InputError(f"periodic_shape must be 'camber' or 'straight', got '{shape}'")
+    cam = resample(camber, 25) + shift
+    if not (np.diff(cam[:, 0]) > 0).all():
+        raise GeometryError("the camber line must have strictly increasing x (stagger below 90 deg)")
+    t_in, t_out = cam[0] - cam[1], cam[-1] - cam[-2]   # end tangents, extended straight
+    p_in = cam[0] + t_in * (x_inlet - cam[0, 0]) / t_in[0]
+    p_out = cam[-1] + t_out * (x_outlet - cam[-1, 0]) / t_out[0]
+    return [("line", np.array([p_in, cam[0]])), ("spline", cam), ("line", np.array([cam[-1], p_out]))]
+
+
+def _check_inside(contour, lower_xy, pitch, x_inlet, x_outlet) -> None:
+    """Raise GeometryError unless the blade lies strictly inside the passage.
+
+    lower_xy : (K, 2) dense samples of the lower periodic curve, x increasing.
+    The passage is {x_inlet < x < x_outlet, L(x) < y < L(x) + pitch}.
+    """
+    if not (np.diff(lower_xy[:, 0]) > 0).all():
+        raise GeometryError("the periodic boundary folds back in x; use periodic_shape='straight' "
+                            "or a camber line with increasing x")
+    # the blade's segments, sampled at 5 points each (the curve is smooth)
+    a, b = contour, np.roll(contour, -1, axis=0)
+    w = np.linspace(0.0, 1.0, 5, endpoint=False)[:, None, None]
+    pts = (a[None] * (1 - w) + b[None] * w).reshape(-1, 2)
+    scale = max(np.ptp(contour[:, 0]), np.ptp(contour[:, 1]), pitch)
+    margin = 1e-9 * scale
+    if pts[:, 0].min() <= x_inlet + margin or pts[:, 0].max() >= x_outlet - margin:
+        raise GeometryError(
+            f"the blade (x from {contour[:, 0].min():.6g} to {contour[:, 0].max():.6g}) must lie "
+            f"strictly between x_inlet={x_inlet:.6g} and x_outlet={x_outlet:.6g}")
+    low = np.interp(pts[:, 0], lower_xy[:, 0], lower_xy[:, 1])
+    below = pts[:, 1] - low
+    if below.min() <= margin or below.max() >= pitch - margin:
+        raise GeometryError(
+            "the blade crosses the periodic boundary: it does not fit strictly inside the passage "
+            f"(pitch {pitch:.6g} too small, or the periodic curve does not follow the blade)")
+
+
+def passage_mesh(contour, pitch: float, *, x_inlet: float, x_outlet: float, camber=None,
+                 h_blade: float | None = None, h_far: float | None = None,
+                 growth: float = 1.15, size_factor: float = 1.0,
+                 periodic_shape: str = "camber", algorithm: str = "frontal-delaunay",
+                 smoothing: int = 1, threads: int = 1, seed: int = 1,
+                 options: dict | None = None, write: str | None = None) -> Mesh:
+    """Triangle mesh of one periodic blade passage of a 2D cascade.
+
+    contour : (n, 2) float array, the closed blade contour, counter-clockwise,
+        point 0 the leading edge, first point not repeated.  The blade's mesh
+        nodes are exactly these points, in this order, with one edge per contour
+        segment: node ``i`` of the returned mesh is ``contour[i]`` for
+        ``i < n`` (and ``mesh.blade_nodes == arange(n)``), so a new design with
+        the same point count maps node for node onto the blade.  The blade is
+        therefore refined by passing a finer contour, not by the sizes below.
+    pitch : blade spacing; the upper periodic boundary is the lower one
+        translated by (0, pitch).
+    x_inlet, x_outlet : the straight inlet and outlet segments x = const.
+    camber : (m, 2) float array, camber polyline LE -> TE; default: the
+        contour's midline (:func:`camber_from_contour`).
+    h_blade : element size near the blade (default: the contour's median segment
+        length); h_far : size away from it (default ``pitch / 12``); both
+        times ``size_factor``.  The size grows by about ``growth`` per element
+        from the blade, and the blade's own edge lengths (small at a sharp LE or
+        TE) also grade into the interior.  Node count scales like
+        ``size_factor ** -2`` when the contour is refined with it (n about
+        ``n0 / size_factor``); with a fixed contour the blade edges stay as they are.
+    periodic_shape : 'camber' -- straight from the inlet to mid-passage at the
+        LE, then the camber line shifted by -pitch/2, then straight to the
+        outlet (tangent to the camber at both ends); 'straight' -- one straight
+        line parallel to the chord through mid-passage.
+    algorithm : a key of :data:`ALGORITHMS_2D`; smoothing : gmsh smoothing steps.
+    threads : ``General.NumThreads``; seed : ``Mesh.RandomSeed``;
+    options : further gmsh options {name: value}, applied last.
+    write : also save gmsh's own file of the mesh there (format from the extension), as
+        gmsh writes it: the benchmark morphs such a file through the command line.
+
+    Returns a Mesh with groups ``blade``, ``inlet``, ``outlet``,
+    ``periodic_lower``, ``periodic_upper`` (facets oriented outward), one
+    PeriodicPair (periodic_lower -> periodic_upper, translation (0, pitch),
+    corner nodes included), and the attributes ``blade_nodes`` ((n,) int array,
+    contour order), ``gmsh_seconds`` and ``meshing_info``.
+
+    Raises GeometryError if the blade does not lie strictly inside the passage
+    or gmsh fails, InputError for malformed arguments.
+    """
+    c = check_contour(contour)
+    check_positive(pitch=pitch, h_blade=h_blade, h_far=h_far, size_factor=size_factor)
+    if not (np.isfinite(x_inlet) and np.isfinite(x_outlet)) or x_inlet >= x_outlet:
+        raise InputError(f"need x_inlet < x_outlet, got {x_inlet} and {x_outlet}")
+    if not growth > 1.0:
+        raise InputError(f"growth must be greater than 1, got {growth}")
+    seg = np.hypot(*(np.roll(c, -1, axis=0) - c).T)
+    h0 = (float(np.median(seg)) if h_blade is None else float(h_blade)) * size_factor
+    h1 = (pitch / 12.0 if h_far is None else float(h_far)) * size_factor
+    h1 = max(h1, h0)
+    if camber is None:
+        cam = camber_from_contour(c)
+    else:
+        cam = np.asarray(camber, dtype=np.float64)
+        if cam.ndim != 2 or cam.shape[1] != 2 or len(cam) < 2 or not np.isfinite(cam).all():
+            raise InputError(f"camber must be a finite (m, 2) array with m >= 2, got shape {cam.shape}")
+    pieces = _lower_periodic_polyline(cam, float(pitch), float(x_inlet), float(x_outlet),
+                                      periodic_shape)
+    alg = algorithm_option(algorithm, ALGORITHMS_2D, "2D")
+    # ExtendFromBoundary: the blade's own edge lengths (tiny at a sharp LE/TE) grade
+    # into the field; without it the TE triangles dropped to mean ratio 0.12
+    opts = common_options(alg, threads, seed, {"Mesh.Smoothing": int(smoothing),
+                                                "Mesh.MeshSizeExtendFromBoundary": 1,
+                                                "Mesh.MeshSizeMax": h1, **(options or {})})
+    info = {"kind": "passage", "algorithm": algorithm, "h_blade": h0, "h_far": h1,
+            "growth": growth, "size_factor": size_factor, "threads": threads,
+            "periodic_shape": periodic_shape}
+
+    with gmsh_model("cascade passage", opts) as gmsh:
+        geo = gmsh.model.geo
+        blade_pts = [geo.addPoint(x, y, 0.0) for x, y in c]
+        n = len(blade_pts)
+        blade = [geo.addLine(blade_pts[i], blade_pts[(i + 1) % n]) for i in range(n)]
+        for line in blade:
+            geo.mesh.setTransfiniteCurve(line, 2)  # one edge per contour segment
+
+        def curve(dy):
+            """The pieces as gmsh curves shifted by dy: (curve tags, first point, last point)."""
+            tags, ids = [], [geo.addPoint(pieces[0][1][0, 0], pieces[0][1][0, 1] + dy, 0.0)]
+            first = ids[0]
+            for kind, pts in pieces:
+                ids = ids[-1:] + [geo.addPoint(x, y + dy, 0.0) for x, y in pts[1:]]
+                tags.append(geo.addLine(ids[0], ids[-1]) if kind == "line" else geo.addSpline(ids))
+            return tags, first, ids[-1]
+
+        lower, lo_in, lo_out = curve(0.0)
+        upper, up_in, up_out = curve(float(pitch))
+        inlet = geo.addLine(lo_in, up_in)
+        outlet = geo.addLine(lo_out, up_out)
+        outer = geo.addCurveLoop(lower + [outlet] + [-t for t in reversed(upper)] + [-inlet])
+        hole = geo.addCurveLoop(blade)
+        surface = geo.addPlaneSurface([outer, hole])
+        geo.synchronize()
+
+        # the blade must be strictly inside: sample the real (spline) curve
+        samples = []
+        for k, t in enumerate(lower):
+            lo, hi = gmsh.model.getParametrizationBounds(1, t)
+            u = np.linspace(lo[0], hi[0], 400)[1 if k else 0:]  # shared end points once
+            samples.append(np.reshape(gmsh.model.getValue(1, t, u), (-1, 3))[:, :2])
+        _check_inside(c, np.concatenate(samples), float(pitch), float(x_inlet), float(x_outlet))
+
+        groups = {"blade": blade, "inlet": [inlet], "outlet": [outlet],
+                  "periodic_lower": lower, "periodic_upper": upper}
+        for name, tags in groups.items():
+            gmsh.model.addPhysicalGroup(1, tags, name=name)
+        gmsh.model.addPhysicalGroup(2, [surface], name="fluid")
+
+        start = time.perf_counter()
+        sampling = int(min(50, max(2, math.ceil(2.0 * seg.max() / h0) + 1)))
+        threshold_field(gmsh, 1, blade, h0, h1, growth, sampling, plateau=2.0 * h0)
+        gmsh.model.mesh.setPeriodic(1, upper, lower, translation_matrix((0.0, pitch, 0.0)))
+        gmsh.model.mesh.generate(2)
+        seconds = time.perf_counter() - start
+        if write:
+            gmsh.write(str(write))
+
+        blade_tags = [int(gmsh.model.mesh.getNodes(0, p)[0][0]) for p in blade_pts]
+        mesh = to_mesh(gmsh, 2, [surface], groups,
+                        periodic=("periodic_lower", "periodic_upper", upper, (0.0, float(pitch))),
+                        first_nodes=blade_tags)
+    if not np.array_equal(mesh.points[:n], c):
+        raise GeometryError("gmsh moved the blade nodes off the contour points")
+    mesh.blade_nodes = np.arange(n, dtype=np.int64)
+    return finish(mesh, seconds, info)

@@ -1,0 +1,141 @@
+"""The 3D wedge cascade of the paper's section 6: a wedge spanning a periodic channel
+between flat end walls (gmsh, tetrahedra).
+
+Conventions: x is axial (inlet at low x), y pitchwise, the pitch vector is (0, pitch)
+(3D: (0, pitch, 0)); periodic pairs satisfy ``x[upper] = x[lower] + translation`` exactly
+(the upper nodes are snapped onto the translated lower ones after gmsh copied them by the
+affine transform).
+"""
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+
+from warp_opt.errors import GeometryError, InputError
+from warp_opt.mesh.model import Mesh
+from warp_opt.meshing.gmsh_api import (
+    ALGORITHMS_2D,
+    ALGORITHMS_3D,
+    algorithm_option,
+    check_positive,
+    common_options,
+    finish,
+    gmsh_model,
+    threshold_field,
+    to_mesh,
+    translation_matrix,
+)
+
+
+def wedge_profile(chord: float, wedge_angle_deg: float, stagger_deg: float = 0.0) -> np.ndarray:
+    """The wedge's triangle (3, 2), counter-clockwise: sharp LE at the origin, flat TE base.
+
+    The two faces meet at the LE at ``wedge_angle_deg``; the wedge is symmetric
+    about the line at ``stagger_deg`` from the x axis through the LE.
+    """
+    half = 0.5 * math.radians(wedge_angle_deg)
+    tri = np.array([[0.0, 0.0], [chord, -chord * math.tan(half)], [chord, chord * math.tan(half)]])
+    a = math.radians(stagger_deg)
+    rot = np.array([[math.cos(a), -math.sin(a)], [math.sin(a), math.cos(a)]])
+    return tri @ rot.T
+
+
+def wedge_cascade_mesh(pitch: float, span: float, chord: float, wedge_angle_deg: float, *,
+                       x_inlet: float, x_outlet: float, stagger_deg: float = 0.0,
+                       h: float | None = None, h_blade: float | None = None,
+                       growth: float = 1.2, size_factor: float = 1.0,
+                       algorithm: str = "hxt", optimize_netgen: bool = False,
+                       threads: int = 1, seed: int = 1, options: dict | None = None) -> Mesh:
+    """Tetrahedral mesh of one passage of a cascade of wedges between flat end walls.
+
+    The blade is the :func:`wedge_profile` triangle (LE at the origin) extruded
+    from z = 0 (``hub``) to z = ``span`` (``shroud``).  The passage is the box
+    x_inlet < x < x_outlet, -pitch/2 < y < pitch/2, 0 < z < span minus the
+    wedge; its faces y = -pitch/2 (``periodic_lower``) and y = +pitch/2
+    (``periodic_upper``) are meshed node for node (translation (0, pitch, 0)).
+    h : element size away from the blade (default ``chord / 8``); h_blade :
+    size at the blade (default h), growing by ``growth`` per element; both
+    times ``size_factor``; the tetrahedron count scales like ``size_factor ** -3``.
+    algorithm, optimize_netgen, threads, seed, options : as for :func:`duct_mesh`.
+
+    Returns a Mesh with groups ``blade``, ``hub``, ``shroud``, ``inlet``,
+    ``outlet``, ``periodic_lower``, ``periodic_upper``, one PeriodicPair (edge
+    and corner nodes included) and the attributes ``gmsh_seconds``,
+    ``meshing_info``.  Raises GeometryError if the wedge is not strictly inside.
+    """
+    check_positive(pitch=pitch, span=span, chord=chord, wedge_angle_deg=wedge_angle_deg,
+              h=h, h_blade=h_blade, size_factor=size_factor)
+    if wedge_angle_deg >= 180.0:
+        raise InputError(f"wedge_angle_deg must be below 180, got {wedge_angle_deg}")
+    if not growth > 1.0:
+        raise InputError(f"growth must be greater than 1, got {growth}")
+    tri = wedge_profile(chord, wedge_angle_deg, stagger_deg)
+    margin = 1e-9 * max(chord, pitch)
+    if tri[:, 0].min() <= x_inlet + margin or tri[:, 0].max() >= x_outlet - margin:
+        raise GeometryError(f"the wedge (x from {tri[:, 0].min():.6g} to {tri[:, 0].max():.6g}) "
+                            f"must lie strictly between x_inlet={x_inlet} and x_outlet={x_outlet}")
+    if np.abs(tri[:, 1]).max() >= 0.5 * pitch - margin:
+        raise GeometryError(f"the wedge (y up to {np.abs(tri[:, 1]).max():.6g}) does not fit strictly "
+                            f"inside the passage |y| < pitch/2 = {0.5 * pitch:.6g}")
+    size = (chord / 8.0 if h is None else float(h)) * size_factor
+    size_blade = size if h_blade is None else min(float(h_blade) * size_factor, size)
+    alg = algorithm_option(algorithm, ALGORITHMS_3D, "3D")
+    opts = common_options(ALGORITHMS_2D["frontal-delaunay"], threads, seed, {
+        "Mesh.Algorithm3D": alg, "Mesh.Optimize": 1, "Mesh.OptimizeNetgen": int(bool(optimize_netgen)),
+        "Mesh.MeshSizeMax": size, **({} if h_blade is not None else {"Mesh.MeshSizeMin": size}),
+        **(options or {})})
+    info = {"kind": "wedge_cascade", "algorithm": algorithm, "h": size, "h_blade": size_blade,
+            "size_factor": size_factor, "threads": threads}
+    y0 = -0.5 * pitch
+    with gmsh_model("wedge cascade", opts) as gmsh:
+        occ = gmsh.model.occ
+        box = occ.addBox(x_inlet, y0, 0.0, x_outlet - x_inlet, pitch, span)
+        pts = [occ.addPoint(x, y, 0.0) for x, y in tri]
+        loop = occ.addCurveLoop([occ.addLine(pts[i], pts[(i + 1) % 3]) for i in range(3)])
+        wedge = occ.extrude([(2, occ.addPlaneSurface([loop]))], 0, 0, span)
+        fluid, _ = occ.cut([(3, box)], [e for e in wedge if e[0] == 3])
+        occ.synchronize()
+        volumes = [t for d, t in fluid if d == 3]
+        faces = [abs(t) for _, t in gmsh.model.getBoundary([(3, v) for v in volumes], oriented=False)]
+        tol = 1e-7 * max(chord, pitch, span, x_outlet - x_inlet)
+        groups = {k: [] for k in ("blade", "hub", "shroud", "inlet", "outlet",
+                                  "periodic_lower", "periodic_upper")}
+        for f in faces:
+            b = np.array(gmsh.model.getBoundingBox(2, f))
+            lo, hi = b[:3], b[3:]
+            flat = hi - lo < 1e3 * tol
+            if flat[2] and abs(lo[2]) < 1e3 * tol:
+                groups["hub"].append(f)
+            elif flat[2] and abs(hi[2] - span) < 1e3 * tol:
+                groups["shroud"].append(f)
+            elif flat[0] and abs(lo[0] - x_inlet) < 1e3 * tol:
+                groups["inlet"].append(f)
+            elif flat[0] and abs(hi[0] - x_outlet) < 1e3 * tol:
+                groups["outlet"].append(f)
+            elif flat[1] and abs(lo[1] - y0) < 1e3 * tol:
+                groups["periodic_lower"].append(f)
+            elif flat[1] and abs(hi[1] - y0 - pitch) < 1e3 * tol:
+                groups["periodic_upper"].append(f)
+            else:
+                groups["blade"].append(f)
+        empty = [k for k, v in groups.items() if not v]
+        if empty or len(groups["periodic_lower"]) != len(groups["periodic_upper"]):
+            raise GeometryError(f"could not identify the faces of the wedge cascade (missing: {empty})")
+        for name, tags in groups.items():
+            gmsh.model.addPhysicalGroup(2, tags, name=name)
+        gmsh.model.addPhysicalGroup(3, volumes, name="fluid")
+        start = time.perf_counter()
+        if size_blade < size:
+            threshold_field(gmsh, 2, groups["blade"], size_blade, size, growth,
+                             sampling=int(min(100, max(10, math.ceil(2 * span / size_blade)))),
+                             plateau=size_blade)
+        gmsh.model.mesh.setPeriodic(2, groups["periodic_upper"], groups["periodic_lower"],
+                                    translation_matrix((0.0, pitch, 0.0)))
+        gmsh.model.mesh.generate(3)
+        seconds = time.perf_counter() - start
+        mesh = to_mesh(gmsh, 3, volumes, groups,
+                        periodic=("periodic_lower", "periodic_upper", groups["periodic_upper"],
+                                  (0.0, float(pitch), 0.0)))
+    return finish(mesh, seconds, info)

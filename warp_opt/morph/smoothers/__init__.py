@@ -1,0 +1,1 @@
+"""The smoothers, one per file: plain Laplace, smart Laplace, and the paper's constrained Laplace."""

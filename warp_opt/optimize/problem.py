@@ -1,0 +1,373 @@
+"""The pymoo Problem that chains blade geometry -> morph of the base mesh -> evaluator.
+
+``CascadeProblem(case)`` reads the case's ``[optimization]`` table (design variables and
+their bounds, objectives, constraints, optimiser settings) and ``[evaluator]`` table, and
+evaluates a design vector x in three stages:
+
+1. geometry -- x -> BladeParams (the case's ``[blade]`` fills the other parameters) ->
+   :func:`~warp_opt.geometry.blade_contour`, the cascade checks (overlap with the
+   periodic neighbour, gap at least ``min_gap`` of the pitch, inside the passage) -- all
+   decided from the geometry alone, before any morph;
+2. morph -- the blade nodes of the base mesh displaced onto the new contour, the rest
+   adapted by the :class:`~warp_opt.morph.Morpher`, which is built once per process and
+   per case and reused for every design (topology, units, weights and the predictor's
+   factorisation are cached in it);
+3. evaluation -- the evaluator (``stub``, ``command``, ``potential``) on the morphed mesh.
+
+``_evaluate`` never raises.  A design that fails anywhere gets F = ``penalty`` (1e3 by
+default) for every objective and G > 0, and its record says where and why.  Constraints,
+feasible when <= 0::
+
+    G[0] geometry   min_gap - gap / pitch for a valid contour, 1 for a rejected one
+    G[1] mesh       min_quality - (minimum cell quality) for a valid mesh,
+                    1 + that for an invalid one (inverted or too poor cells)
+    G[2:]           the evaluator's constraints named in [optimization] constraints
+                    (1 when the evaluator was not reached or failed)
+
+Every evaluation leaves a record (a JSON-ready dict): x, params, F, G, objectives,
+constraints, status (ok | infeasible_geometry | invalid_mesh | evaluation_failed |
+error), valid (the mesh), feasible (all G <= 0), reason, quality {min, mean, std, p5,
+median}, inverted, seconds {geometry, morph, evaluation, total}, info.
+
+The Problem pickles cheaply (the case and the settings; no mesh, no Morpher): a Dask
+worker rebuilds the base mesh and the Morpher once, at its first design, and checks that
+its base mesh is the main process's (same digest).
+
+The optimisation loop is :mod:`warp_opt.optimize.loop`; the ``[optimization]`` table is
+read by :mod:`warp_opt.optimize.spec`.
+"""
+from __future__ import annotations
+
+import json
+import math
+import time
+import traceback
+from dataclasses import dataclass
+
+import numpy as np
+from pymoo.core.problem import ElementwiseProblem, LoopedElementwiseEvaluation
+
+from warp_opt.cases import Case, build_case, design_params, load_case
+from warp_opt.errors import GeometryError, InfeasibleDesign, InputError, WarpOptError
+from warp_opt.evaluate import EvaluationError, get_evaluator
+from warp_opt.geometry import check_finite, crossings, gap_to_curve
+from warp_opt.optimize.context import Context, context_for
+from warp_opt.optimize.spec import (
+    DERIVED,
+    ERROR,
+    EVALUATION,
+    FAIL_G,
+    GEOMETRY,
+    MESH,
+    OK,
+    evaluator_config,
+    optimization_spec,
+)
+from warp_opt.util.hashing import array_digest, text_digest
+
+
+def _blank_record(x: np.ndarray, n_obj: int, n_constr: int, penalty: float) -> dict:
+    return {"x": [float(v) for v in x], "params": {}, "F": [penalty] * n_obj, "G": [FAIL_G] * n_constr,
+            "objectives": {}, "constraints": {}, "status": ERROR, "valid": False, "feasible": False,
+            "reason": "", "quality": {}, "inverted": None,
+            "seconds": {"geometry": 0.0, "morph": 0.0, "evaluation": 0.0, "total": 0.0}, "info": {}}
+
+
+@dataclass
+class Design:
+    """One evaluated design: its record, and the morphed mesh and geometry when asked for."""
+
+    record: dict
+    mesh: object = None          # the morphed Mesh (valid or not), if keep_mesh
+    quality: np.ndarray = None   # (M,) cell qualities of it
+    geometry: object = None      # the BladeGeometry
+
+
+class CascadeProblem(ElementwiseProblem):
+    """pymoo ElementwiseProblem over a case's design variables (module docstring).
+
+    case : a Case or a path to a case file with an ``[optimization]`` table.
+    runner : pymoo elementwise runner (see :mod:`warp_opt.parallel`); default in-process.
+    workdir : root directory for evaluators that write files (``command``).
+    """
+
+    def __init__(self, case, runner=None, workdir=None):
+
+        case = case if isinstance(case, Case) else load_case(case)
+        self.case = case
+        self.spec = optimization_spec(case)
+        self.evaluator_name, self.evaluator_options = evaluator_config(case)
+        try:
+            probe = get_evaluator(self.evaluator_name, **self.evaluator_options)
+        except TypeError as e:   # unknown or missing option of the factory
+            raise InputError(f"{case.path}: [evaluator] {self.evaluator_name}: {e}") from None
+        except InputError as e:
+            raise InputError(f"{case.path}: {e}") from None
+        self.objective_names = self._select(self.spec.objectives, probe.objective_names, "objective")
+        self.evaluator_constraints = self._select(self.spec.constraints, probe.constraint_names, "constraint")
+        self.constraint_names = ("geometry", "mesh", *self.evaluator_constraints)
+        self.variable_names = tuple(v.name for v in self.spec.variables)
+        self.pitch = float(case.table("cascade")["pitch"])
+        super().__init__(n_var=len(self.spec.variables), n_obj=len(self.objective_names),
+                         n_ieq_constr=len(self.constraint_names),
+                         xl=np.array([v.lower for v in self.spec.variables]),
+                         xu=np.array([v.upper for v in self.spec.variables]),
+                         elementwise_runner=runner or LoopedElementwiseEvaluation())
+        self.workdir = None if workdir is None else str(workdir)
+        self.records: list[dict] = []
+        self.expected_digest: str | None = None
+        self._key = text_digest(json.dumps(
+            [case.mode, case.min_quality, case.tables, self.evaluator_name], sort_keys=True, default=str))
+        self._probe = probe      # becomes this process's evaluator if the context is built here
+        self._context: Context | None = None
+
+    def _select(self, wanted, available, what) -> tuple[str, ...]:
+        if wanted is None:
+            return tuple(available)
+        missing = [n for n in wanted if n not in available]
+        if missing:
+            raise InputError(f"{self.case.path}: [optimization] {what}s: the {self.evaluator_name} evaluator has "
+                             f"no {what} {', '.join(missing)} (it has: {', '.join(available) or 'none'})")
+        return tuple(wanted)
+
+    # -- pickling: the case and settings only -------------------------------------------
+    def __getstate__(self):
+        state = self.__dict__.copy()
+        state.update(_context=None, _probe=None, records=[], elementwise_runner=LoopedElementwiseEvaluation())
+        return state
+
+    # -- the cached context ---------------------------------------------------------------
+    @property
+    def context(self) -> Context:
+        """Base geometry and mesh, Morpher and evaluator of this process (built at first use)."""
+        if self._context is None:
+            probe = self._probe
+            self._context = context_for(self._key, lambda: Context(
+                self.case, self.evaluator_name, self.evaluator_options, probe))
+        return self._context
+
+    def prepare(self) -> Context:
+        """Build the context now (in the main process) and record its base-mesh digest, so that
+        workers can check they morph the same base mesh."""
+        ctx = self.context
+        self.expected_digest = ctx.digest
+        return ctx
+
+    # -- x -> blade parameters ------------------------------------------------------------
+    def params_of(self, x) -> dict:
+        """The blade-parameter overrides of design vector x (derived variables resolved)."""
+        x = np.asarray(x, dtype=float).reshape(-1)
+        if x.shape[0] != self.n_var:
+            raise InputError(f"design vector has {x.shape[0]} values, the case has {self.n_var} variables")
+        values = dict(zip(self.variable_names, (float(v) for v in x)))
+        out = {k: v for k, v in values.items() if k not in DERIVED}
+        if any(k in DERIVED for k in values):
+            fixed = design_params(self.case, out).as_dict()
+            for name, value in values.items():
+                if name in DERIVED:
+                    param, ref, _ = DERIVED[name]
+                    out[param] = value * fixed[ref]
+        return out
+
+    # -- one design -------------------------------------------------------------------------
+    def evaluate_design(self, x, keep_mesh: bool = False) -> Design:
+        """Evaluate x; never raises.  keep_mesh: also return the morphed mesh and geometry."""
+        t_start = time.perf_counter()
+        x = np.asarray(x, dtype=float).reshape(-1)
+        rec = _blank_record(x, self.n_obj, self.n_constr, self.spec.penalty)
+        design = Design(rec)
+        seconds = rec["seconds"]
+        stage = "set-up"
+        try:
+            ctx = self.context
+            if self.expected_digest and ctx.digest != self.expected_digest:
+                raise RuntimeError("the base mesh built in this process differs from the main process's "
+                                   "(a different gmsh version on this worker?)")
+            stage = "geometry"
+            t = time.perf_counter()
+            try:
+                overrides = self.params_of(x)
+                geometry, motion, gap = self._geometry(ctx, overrides)
+                rec["params"] = geometry.params.as_dict()
+            except (GeometryError, InfeasibleDesign) as e:
+                rec.update(status=GEOMETRY, reason=str(e))
+                rec["G"][0] = getattr(e, "g_value", FAIL_G)
+                return design
+            finally:
+                seconds["geometry"] = time.perf_counter() - t
+            rec["G"][0] = self.spec.min_gap - gap / self.pitch
+            rec["info"]["gap_fraction"] = gap / self.pitch
+            design.geometry = geometry
+
+            stage = "morph"
+            t = time.perf_counter()
+            result = ctx.morpher.morph(motion)
+            valid, reason = self._mesh_check(result, ctx)
+            seconds["morph"] = time.perf_counter() - t
+            q = result.quality
+            rec["quality"] = {"min": float(q.min()), "mean": float(q.mean()), "std": float(q.std()),
+                              "p5": float(np.percentile(q, 5)), "median": float(np.median(q))}
+            rec["inverted"] = int(np.count_nonzero(q <= 0.0))
+            rec["info"]["morph"] = {"iterations": result.report.iterations, "substeps": result.report.substeps,
+                                    "attempts": result.report.attempts}
+            if keep_mesh:
+                design.mesh, design.quality = result.mesh, q
+            shortfall = self.case.min_quality - rec["quality"]["min"]
+            if not valid:
+                rec.update(status=MESH, reason=reason)
+                rec["G"][1] = FAIL_G + max(shortfall, 0.0)
+                return design
+            rec["valid"] = True
+            rec["G"][1] = shortfall
+
+            stage = "evaluation"
+            t = time.perf_counter()
+            try:
+                evaluation = ctx.evaluator.evaluate(result.mesh, geometry, self._evaluator_context(rec))
+                F, G = self._collect(evaluation)
+            except WarpOptError as e:     # EvaluationError, or an InputError of the evaluator
+                rec.update(status=EVALUATION, reason=str(e))
+                return design
+            finally:
+                seconds["evaluation"] = time.perf_counter() - t
+            rec["F"] = F
+            rec["G"][2:] = G
+            rec["objectives"] = dict(evaluation.objectives)
+            rec["constraints"] = dict(evaluation.constraints)
+            rec["info"]["evaluator"] = _jsonable(evaluation.info)
+            rec["status"] = OK
+            rec["feasible"] = bool(all(g <= 0.0 for g in rec["G"]))
+            if not rec["feasible"]:
+                rec["reason"] = "constraint(s) violated: " + ", ".join(
+                    n for n, g in zip(self.constraint_names, rec["G"]) if g > 0.0)
+            return design
+        except Exception as e:   # noqa: BLE001 - the contract: never raise, record the reason
+            rec.update(status=ERROR, reason=f"unexpected error during the {stage}: {type(e).__name__}: {e}",
+                       F=[self.spec.penalty] * self.n_obj)
+            if stage == "evaluation" or max(rec["G"]) <= 0.0:   # the values computed so far stay
+                rec["G"][2:] = [FAIL_G] * (self.n_constr - 2)
+                rec["G"][-1] = max(rec["G"][-1], FAIL_G)
+            rec["feasible"] = False
+            rec["info"]["traceback"] = traceback.format_exc(limit=-6)
+            return design
+        finally:
+            seconds["total"] = time.perf_counter() - t_start
+            _finite(rec, self.spec.penalty)
+
+    def _geometry(self, ctx: Context, overrides: dict):
+        """(BladeGeometry, BoundaryMotion of the blade nodes, gap in the length unit);
+        GeometryError / InfeasibleDesign when the design is rejected."""
+        p = design_params(self.case, overrides)
+        check_finite(p)
+        limit = self.spec.max_chord_angle
+        worst = max(abs(p.inlet_metal_angle - p.stagger), abs(p.outlet_metal_angle - p.stagger))
+        if worst > limit:
+            # a camber line nearly normal to its chord is a hook, not a compressor blade; the
+            # blade family accepts up to 85 deg, the case may ask for less (docs/optimization.md)
+            e = GeometryError(f"a metal angle is {worst:.1f} deg from the stagger, more than max_chord_angle = "
+                              f"{limit:g} deg")
+            e.g_value = (worst - limit) / limit
+            raise e
+        built = build_case(self.case, overrides=overrides, mesh=ctx.mesh, base=ctx.base, curves=ctx.curves,
+                           treatment=ctx.treatment)
+        new, motion, contour, gap = built.new, built.motion, built.contour, built.neighbour_gap
+        c = self.case.table("cascade")
+        if self.case.mode == "fixed":      # the periodic boundaries stay where the base mesh has them
+            gap = min([gap, *(gap_to_curve(contour, curve) for curve in ctx.curves)], key=lambda g: g.distance)
+        margin = self.spec.min_gap * self.pitch
+        if contour[:, 0].min() <= c["x_inlet"] + margin or contour[:, 0].max() >= c["x_outlet"] - margin:
+            raise GeometryError(f"the blade reaches the inlet or outlet (x from {contour[:, 0].min():.4g} to "
+                                f"{contour[:, 0].max():.4g}, passage from {c['x_inlet']:g} to {c['x_outlet']:g})")
+        if gap.distance < margin:
+            e = GeometryError(f"the gap to the {'periodic boundary or ' if self.case.mode == 'fixed' else ''}"
+                              f"periodic neighbour is {100 * gap.distance / self.pitch:.2f} % of the pitch, "
+                              f"below min_gap = {100 * self.spec.min_gap:.2f} %")
+            e.g_value = self.spec.min_gap - gap.distance / self.pitch   # graded: how far below
+            raise e
+        return new, motion, float(gap.distance)
+
+    def _mesh_check(self, result, ctx: Context) -> tuple[bool, str]:
+        """The morph's verdict, plus a global check the cell test cannot make: no boundary may
+        cross another (every cell positive yet overlapping would need the blade through an
+        outer boundary)."""
+        if not result.report.valid:
+            return False, result.report.reason
+        mesh = result.mesh
+        blade = mesh.points[ctx.mesh.blade_nodes]
+        for name in ("periodic_lower", "periodic_upper", "inlet", "outlet"):
+            if name in mesh.groups and len(crossings(blade, mesh.boundary_polyline(name), True, False)):
+                return False, f"the blade crosses the {name} boundary after the morph"
+        return True, ""
+
+    def _evaluator_context(self, rec: dict) -> dict:
+        name = "x-" + array_digest(np.asarray(rec["x"]), algorithm="sha1")[:16]
+        return {"pitch": self.pitch, "case": self.case.name, "mode": self.case.mode,
+                "min_quality": self.case.min_quality, "quality": dict(rec["quality"]), "x": list(rec["x"]),
+                "params": dict(rec["params"]), "workdir": self.workdir, "name": name}
+
+    def _collect(self, evaluation) -> tuple[list, list]:
+        try:
+            F = [float(evaluation.objectives[n]) for n in self.objective_names]
+            G = [float(evaluation.constraints[n]) for n in self.evaluator_constraints]
+        except KeyError as e:
+            raise EvaluationError(f"the {self.evaluator_name} evaluator returned no value for {e}") from None
+        bad = [n for n, v in zip([*self.objective_names, *self.evaluator_constraints], F + G) if not math.isfinite(v)]
+        if bad:
+            raise EvaluationError(f"the {self.evaluator_name} evaluator returned non-finite {', '.join(bad)}")
+        return F, G
+
+    def failure_record(self, x, reason: str) -> dict:
+        """The record of a design that could not be evaluated at all (e.g. its workers kept dying)."""
+        rec = _blank_record(np.asarray(x, dtype=float).reshape(-1), self.n_obj, self.n_constr, self.spec.penalty)
+        rec["reason"] = reason
+        return rec
+
+    # -- pymoo hooks --------------------------------------------------------------------------
+    def _evaluate(self, x, out, *args, **kwargs):
+        rec = self.evaluate_design(x).record
+        out["F"] = np.asarray(rec["F"], dtype=float)
+        out["G"] = np.asarray(rec["G"], dtype=float)
+        out["record"] = rec
+
+    def _evaluate_elementwise(self, X, out, *args, **kwargs):
+        super()._evaluate_elementwise(X, out, *args, **kwargs)
+        records = out.pop("record", None)      # gathered here, in the main process, whatever the runner
+        if records is not None:
+            self.records.extend(records)
+
+
+def _finite(rec: dict, penalty: float) -> None:
+    """Last line of defence for pymoo (NSGA-II breaks on NaN): non-finite F or G become the
+    penalty and a failed constraint, and the design an error."""
+    F, G = np.asarray(rec["F"], dtype=float), np.asarray(rec["G"], dtype=float)
+    if np.all(np.isfinite(F)) and np.all(np.isfinite(G)):
+        return
+    rec["F"] = [float(v) if math.isfinite(v) else penalty for v in F]
+    rec["G"] = [float(v) if math.isfinite(v) else FAIL_G for v in G]
+    if rec["status"] == OK:
+        rec["F"] = [penalty] * len(F)
+    rec["reason"] = (rec["reason"] + "; " if rec["reason"] else "") + "non-finite F or G replaced"
+    rec["status"], rec["feasible"] = ERROR, False
+    if max(rec["G"]) <= 0.0:
+        rec["G"][-1] = FAIL_G
+
+
+def record_out(record: dict) -> dict:
+    """The pymoo output dict of a stored record (replayed evaluations)."""
+    return {"F": np.asarray(record["F"], dtype=float), "G": np.asarray(record["G"], dtype=float),
+            "record": record}
+
+
+def _jsonable(value):
+    """Evaluator info made JSON-safe (numpy scalars and arrays to lists, others to str)."""
+    if isinstance(value, dict):
+        return {str(k): _jsonable(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_jsonable(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, np.generic):
+        return value.item()
+    if value is None or isinstance(value, (bool, int, float, str)):
+        return value
+    return str(value)

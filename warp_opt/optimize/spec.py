@@ -1,0 +1,128 @@
+"""The ``[optimization]`` table: design variables and their bounds, objectives, constraints and
+the optimiser's settings (docs/optimization.md lists the keys), and the ``[evaluator]`` table."""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from warp_opt.cases import Case
+from warp_opt.errors import InputError
+from warp_opt.geometry import PARAMETERS
+from warp_opt.util.schema import check_value
+
+#: objective value of a design that could not be scored (finite: pymoo and the plots need it)
+PENALTY = 1.0e3
+#: constraint value of a check that failed without a measure of how badly
+FAIL_G = 1.0
+
+OK, GEOMETRY, MESH, EVALUATION, ERROR = "ok", "infeasible_geometry", "invalid_mesh", "evaluation_failed", "error"
+STATUSES = (OK, GEOMETRY, MESH, EVALUATION, ERROR)
+
+#: design variables that are not blade parameters: name -> (parameter, reference, meaning).
+#: parameter = value * reference parameter.  le_radius_ratio in (0, 0.5] keeps every
+#: sampled design clear of "le_radius > max_thickness / 2", which rejects about half of
+#: the raw (le_radius, max_thickness) box.
+DERIVED = {
+    "le_radius_ratio": ("le_radius", "max_thickness", "leading-edge radius / max_thickness, in (0, 0.5]"),
+}
+_DERIVED_RANGE = {"le_radius_ratio": (0.0, 0.5)}
+
+ALGORITHMS = ("nsga2", "ga")
+
+# [optimization] key -> (type, default)
+_OPT_KEYS = {
+    "variables": (dict, None), "objectives": (list, None), "constraints": (list, None),
+    "min_gap": (float, 0.0), "algorithm": (str, "nsga2"), "pop_size": (int, 20), "generations": (int, 10),
+    "seed": (int, 1), "penalty": (float, PENALTY), "best": (int, 8), "worst": (int, 5),
+    "max_chord_angle": (float, 85.0),
+}
+
+
+@dataclass(frozen=True)
+class Variable:
+    name: str
+    lower: float
+    upper: float
+
+
+@dataclass(frozen=True)
+class OptimizationSpec:
+    """The validated ``[optimization]`` table (docs/optimization.md lists the keys)."""
+
+    variables: tuple[Variable, ...]
+    objectives: tuple[str, ...] | None = None
+    constraints: tuple[str, ...] | None = None
+    min_gap: float = 0.0           # fraction of the pitch
+    max_chord_angle: float = 85.0  # deg, |metal angle - stagger| at most this (85: the blade family's own limit)
+    algorithm: str = "nsga2"
+    pop_size: int = 20
+    generations: int = 10
+    seed: int = 1
+    penalty: float = PENALTY
+    best: int = 8                  # best designs written with their meshes
+    worst: int = 5                 # worst sweep designs written with their meshes
+
+
+def optimization_spec(case: Case) -> OptimizationSpec:
+    """Parse and check ``[optimization]``; every problem is an InputError naming the file."""
+    raw = dict(case.table("optimization"))
+    where = f"{case.path}: [optimization]"
+    unknown = sorted(set(raw) - set(_OPT_KEYS))
+    if unknown:
+        raise InputError(f"{where}: unknown key(s) {', '.join(unknown)} (known: {', '.join(_OPT_KEYS)})")
+    values = {key: default if key not in raw else check_value(where, key, raw[key], typ)
+              for key, (typ, default) in _OPT_KEYS.items()}
+    if values["variables"] is None or not values["variables"]:
+        raise InputError(f"{where}: 'variables' is missing: give [optimization.variables] name = [lower, upper]")
+    variables = []
+    for name, bounds in values["variables"].items():
+        if name not in PARAMETERS and name not in DERIVED:
+            raise InputError(f"{where} variables: unknown variable '{name}' "
+                             f"(known: {', '.join([*PARAMETERS, *DERIVED])})")
+        if (not isinstance(bounds, list) or len(bounds) != 2
+                or not all(isinstance(b, (int, float)) and not isinstance(b, bool) and math.isfinite(b)
+                           for b in bounds) or not bounds[0] < bounds[1]):
+            raise InputError(f"{where} variables: {name} = {bounds!r}: expected [lower, upper] with lower < upper")
+        lo, hi = (float(b) for b in bounds)
+        limit = PARAMETERS[name][:2] if name in PARAMETERS else _DERIVED_RANGE[name]
+        inside = limit[0] <= lo and hi <= limit[1] if name in PARAMETERS else limit[0] < lo and hi <= limit[1]
+        if not inside:
+            raise InputError(f"{where} variables: {name} bounds [{lo:g}, {hi:g}] leave the allowed range "
+                             f"{'[' if name in PARAMETERS else '('}{limit[0]:g}, {limit[1]:g}]")
+        variables.append(Variable(name, lo, hi))
+    names = [v.name for v in variables]
+    for derived, (param, _, _) in DERIVED.items():
+        if derived in names and param in names:
+            raise InputError(f"{where} variables: give '{param}' or '{derived}', not both")
+    for key in ("objectives", "constraints"):
+        v = values[key]
+        if v is not None:
+            if not all(isinstance(n, str) for n in v) or len(set(v)) != len(v):
+                raise InputError(f"{where} {key}: expected a list of distinct names, got {v!r}")
+            values[key] = tuple(v)
+    if values["objectives"] is not None and not values["objectives"]:
+        raise InputError(f"{where} objectives: at least one objective is needed")
+    if values["algorithm"] not in ALGORITHMS:
+        raise InputError(f"{where} algorithm: '{values['algorithm']}' (known: {', '.join(ALGORITHMS)})")
+    if not 0.0 < values["max_chord_angle"] <= 85.0:
+        raise InputError(f"{where} max_chord_angle: degrees in (0, 85], got {values['max_chord_angle']}")
+    if not 0.0 <= values["min_gap"] < 0.5:
+        raise InputError(f"{where} min_gap: a fraction of the pitch in [0, 0.5), got {values['min_gap']}")
+    for key in ("pop_size", "generations"):
+        if values[key] < 1:
+            raise InputError(f"{where} {key}: must be at least 1, got {values[key]}")
+    if values["best"] < 0 or values["worst"] < 0 or values["penalty"] <= 0:
+        raise InputError(f"{where}: best and worst must be >= 0 and penalty > 0")
+    values["variables"] = tuple(variables)
+    return OptimizationSpec(**values)
+
+
+def evaluator_config(case: Case) -> tuple[str, dict]:
+    """(name, options) of the case's ``[evaluator]`` table; the default is the stub."""
+    table = dict(case.table("evaluator"))
+    name = table.pop("name", "stub")
+    if not isinstance(name, str):
+        raise InputError(f"{case.path}: [evaluator] name: expected a string, got {name!r}")
+    return name, table
+
+

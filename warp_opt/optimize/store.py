@@ -1,0 +1,173 @@
+"""Crash-safe results: every evaluation in SQLite as it completes, a checkpoint per generation.
+
+A run directory holds
+
+* ``run.json`` -- what the run is (case file text, warp-opt version, settings), written
+  once before the first evaluation; a resume compares against it;
+* ``evaluations.sqlite`` -- one row per evaluation, keyed by (generation, index in the
+  generation), each written in its own transaction the moment the evaluation completes,
+  so a SIGKILL loses at most the evaluations still running (write-ahead log: keep the
+  run directory on a local file system);
+* ``checkpoint.pkl`` -- the optimiser after the last completed generation (its
+  population and its random generator), replaced atomically.
+
+Numbers are stored as JSON text: Python's float repr round-trips exactly, so a replayed
+evaluation is bit for bit the computed one.
+"""
+from __future__ import annotations
+
+import csv
+import json
+import pickle
+import sqlite3
+from pathlib import Path
+
+from warp_opt.errors import InputError
+from warp_opt.util.atomic import atomic_write, atomic_write_bytes
+
+DATABASE = "evaluations.sqlite"
+RUN_FILE = "run.json"
+CHECKPOINT = "checkpoint.pkl"
+
+_SCHEMA = """
+CREATE TABLE IF NOT EXISTS evaluations (
+    id INTEGER PRIMARY KEY,
+    generation INTEGER NOT NULL,
+    idx INTEGER NOT NULL,
+    x TEXT NOT NULL,
+    F TEXT NOT NULL,
+    G TEXT NOT NULL,
+    status TEXT NOT NULL,
+    valid INTEGER NOT NULL,
+    reason TEXT NOT NULL,
+    quality_min REAL,
+    quality_mean REAL,
+    quality_std REAL,
+    inverted INTEGER,
+    t_geometry REAL,
+    t_morph REAL,
+    t_evaluation REAL,
+    record TEXT NOT NULL,
+    UNIQUE (generation, idx)
+);
+"""
+
+
+class ResultStore:
+    """The SQLite file of a run directory.  ``add`` is one transaction per evaluation."""
+
+    def __init__(self, directory):
+        self.directory = Path(directory)
+        self.directory.mkdir(parents=True, exist_ok=True)
+        self.path = self.directory / DATABASE
+        try:
+            self._db = sqlite3.connect(self.path, isolation_level=None, timeout=60)   # explicit transactions
+            # WAL with synchronous=NORMAL: a commit is durable against the process being killed
+            # (SIGKILL), only a power loss may roll back the last ones (a resume recomputes them);
+            # the rollback journal's fsync per commit cost 15 ms an evaluation, WAL 0.01 ms.
+            # On file systems without shared memory (NFS) SQLite keeps its default journal.
+            self._db.execute("PRAGMA journal_mode=WAL")
+            self._db.execute("PRAGMA synchronous=NORMAL")
+            self._db.executescript(_SCHEMA)
+        except sqlite3.DatabaseError as e:
+            raise InputError(f"cannot open the results database '{self.path}': {e}") from None
+
+    def close(self) -> None:
+        self._db.close()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+        return False
+
+    # -- evaluations ---------------------------------------------------------------------
+    def add(self, generation: int, idx: int, record: dict) -> None:
+        """Store one evaluation record (a dict as made by EvaluationRecord.as_dict)."""
+        q = record.get("quality") or {}
+        t = record.get("seconds") or {}
+        row = (generation, idx, json.dumps(record["x"]), json.dumps(record["F"]), json.dumps(record["G"]),
+               record["status"], int(bool(record["valid"])), record["reason"], q.get("min"), q.get("mean"),
+               q.get("std"), record.get("inverted"), t.get("geometry"), t.get("morph"), t.get("evaluation"),
+               json.dumps(record))
+        with self._db:   # BEGIN ... COMMIT: a row is either complete on disk or absent
+            self._db.execute("BEGIN")
+            self._db.execute(
+                "INSERT OR REPLACE INTO evaluations (generation, idx, x, F, G, status, valid, reason, "
+                "quality_min, quality_mean, quality_std, inverted, t_geometry, t_morph, t_evaluation, record) "
+                "VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)", row)
+
+    def generation(self, generation: int) -> dict[int, dict]:
+        """{index: record} of the stored evaluations of one generation."""
+        rows = self._db.execute("SELECT idx, record FROM evaluations WHERE generation = ?", (generation,))
+        return {int(i): json.loads(r) for i, r in rows}
+
+    def records(self) -> list[dict]:
+        """Every stored record, in (generation, index) order, with those two keys added."""
+        rows = self._db.execute("SELECT generation, idx, record FROM evaluations ORDER BY generation, idx")
+        return [{**json.loads(r), "generation": int(g), "index": int(i)} for g, i, r in rows]
+
+    def count(self) -> int:
+        return int(self._db.execute("SELECT COUNT(*) FROM evaluations").fetchone()[0])
+
+    def export_csv(self, path, variables, objectives, constraints) -> Path:
+        """One line per evaluation: generation, index, the variables, F, G, status, quality, seconds."""
+        path = Path(path)
+        header = (["generation", "index", *variables, *objectives, *(f"G_{c}" for c in constraints),
+                   "status", "valid", "reason", "quality_min", "quality_mean", "inverted",
+                   "t_geometry", "t_morph", "t_evaluation"])
+        with atomic_write(str(path)) as tmp, open(tmp, "w", newline="") as f:
+            w = csv.writer(f)
+            w.writerow(header)
+            for r in self.records():
+                q, t = r.get("quality") or {}, r.get("seconds") or {}
+                w.writerow([r["generation"], r["index"], *map(repr, r["x"]), *map(repr, r["F"]),
+                            *map(repr, r["G"]), r["status"], int(r["valid"]), r["reason"], q.get("min", ""),
+                            q.get("mean", ""), r.get("inverted", ""), t.get("geometry", ""), t.get("morph", ""),
+                            t.get("evaluation", "")])
+        return path
+
+
+# -- run description and checkpoints --------------------------------------------------------
+def write_run(directory, info: dict) -> None:
+    atomic_write_bytes(Path(directory) / RUN_FILE, json.dumps(info, indent=1).encode())
+
+
+def read_run(directory) -> dict | None:
+    path = Path(directory) / RUN_FILE
+    if not path.is_file():
+        return None
+    try:
+        return json.loads(path.read_text())
+    except ValueError as e:
+        raise InputError(f"{path}: not a warp-opt run description ({e})") from None
+
+
+def save_checkpoint(directory, state: dict) -> None:
+    """Pickle ``state`` to checkpoint.pkl atomically (fsync, then rename).
+
+    cloudpickle, not pickle: some pymoo operators hold closures (e.g. GA's random-state
+    decorators), which plain pickle refuses; the file still loads with pickle.load."""
+    import cloudpickle
+    atomic_write_bytes(Path(directory) / CHECKPOINT, cloudpickle.dumps(state, protocol=pickle.HIGHEST_PROTOCOL))
+
+
+def load_checkpoint(directory) -> dict | None:
+    path = Path(directory) / CHECKPOINT
+    if not path.is_file():
+        return None
+    try:
+        with open(path, "rb") as f:
+            return pickle.load(f)
+    except Exception as e:  # a checkpoint from another pymoo/numpy can fail in many ways
+        raise InputError(f"cannot read the checkpoint '{path}': {e}") from None
+
+
+def check_point_state(state: dict, algorithm) -> None:
+    """The checkpoint's recorded random state must be the pickled algorithm's own."""
+    rng = getattr(algorithm, "random_state", None)
+    if rng is not None and state.get("random_state") is not None \
+            and rng.bit_generator.state != state["random_state"]:
+        raise InputError("the checkpoint is inconsistent (its random state is not the algorithm's): "
+                         "start a new run")
