@@ -16,11 +16,11 @@ from warp_opt.io import read_mesh
 from warp_opt.morph import warm_up
 from warp_opt.morph.driver import PAPER_LITERAL
 
-SHARED = Path(__file__).resolve().parents[3] / "shared" / "meshes"
+DATA = Path(__file__).resolve().parents[2] / "tests" / "data"
 
 
 def cases():
-    naca = read_mesh(SHARED / "naca0012_inv.su2")
+    naca = read_mesh(DATA / "naca0012_inv.su2")
     air = naca.group("airfoil").nodes
     yield "NACA 0012, rotate -15 deg", naca, BoundaryMotion([Rotate(air, -15.0, np.array([0.25, 0.0]))])
     yield ("NACA 0012, rotate 30 deg + 0.5 chord", naca,

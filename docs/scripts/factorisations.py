@@ -1,5 +1,5 @@
 """The 2D predictor's sparse factorisations measured side by side: our supernodal Cholesky after
-the geometric nested dissection (morph/cholesky.py, morph/ordering.py) against QDLDL.
+the geometric nested dissection (linalg/cholesky.py, linalg/ordering.py) against QDLDL.
 
     python docs/scripts/factorisations.py > docs/generated/factorisations.md
 

@@ -127,7 +127,7 @@ def benchmark(repeats: int = 7) -> None:
     print(f"| of which: assembly {med['assemble']:.4f}, factorisation and 3 solves {med['factor_solve']:.4f}, "
           f"surface/Kutta/outputs {med['post']:.4f} | |")
     print(f"| gmsh mesh generation alone (`gmsh_seconds`) | {statistics.median(gmsh_s):.4f} |")
-    print(f"| regenerating the passage mesh (`cases.base_mesh`, wall) | {statistics.median(wall):.4f} |")
+    print(f"| regenerating the passage mesh (`base_mesh` of `warp_opt.cases`, wall) | {statistics.median(wall):.4f} |")
     print()
 
 

@@ -25,7 +25,7 @@ def motions():
         camber = ROOT / "docs" / "generated" / "camber_fixed.toml"
         camber.write_text(text.replace('periodic_shape = "straight"', 'periodic_shape = "camber"'))
         yield "cascade, gap 10 % pitch, camber-following periodic lines", build_case(load_case(camber))
-    naca = read_mesh(ROOT.parent / "shared" / "meshes" / "naca0012_inv.su2")
+    naca = read_mesh(ROOT / "tests" / "data" / "naca0012_inv.su2")
     air = naca.group("airfoil").nodes
 
     class N:

@@ -6,7 +6,7 @@ solution squeezes some cell below that volume ratio).  Markdown tables to stdout
 
 1. The 500-sample sweep of cases/compressor_cascade.toml (seed 0, the designs of
    `warp-opt sweep --samples 500 --seed 0`): every geometrically feasible design morphed with
-   each setting, its mesh quality compared design by design with the old setting's
+   each setting, its mesh quality compared design by design with the reference setting's
    (omega 1, always re-stiffen).
 2. The duct of benchmark size 0.3 (357 000 tetrahedra) and SU2's NACA 0012 mesh: seconds per
    design with the set-up reused (a second, 0.98x design), sweeps and quality.
@@ -24,7 +24,7 @@ from warp_opt.io import read_mesh
 from warp_opt.morph import warm_up
 
 ROOT = Path(__file__).resolve().parents[2]
-VARIANTS = [("omega 1, always re-stiffen (before)", dict(omega=1.0, restiffen_below=None)),
+VARIANTS = [("omega 1, always re-stiffen (reference)", dict(omega=1.0, restiffen_below=None)),
             ("omega 1, re-stiffen below 0.3", dict(omega=1.0, restiffen_below=0.3)),
             ("omega 1, re-stiffen below 0.5", dict(omega=1.0, restiffen_below=0.5)),
             ("omega 1, re-stiffen below 0.7", dict(omega=1.0, restiffen_below=0.7)),
@@ -71,7 +71,7 @@ def motions():
     case = bench_case("3d", 0.3)
     b = build_case(case)
     yield f"duct, {b.mesh.n_cells} tetrahedra", b.mesh, b.treatment, b.motion, case.table("morph")["fade"]
-    naca = read_mesh(ROOT.parent / "shared" / "meshes" / "naca0012_inv.su2")
+    naca = read_mesh(ROOT / "tests" / "data" / "naca0012_inv.su2")
     air = naca.group("airfoil").nodes
     yield "NACA 0012, -15 deg", naca, None, BoundaryMotion([Rotate(air, -15.0, np.array([0.25, 0.0]))]), 0.0
     yield ("NACA 0012, 30 deg + 0.5 chord", naca, None,
