@@ -1,7 +1,8 @@
 """Read and write meshes, the format chosen by the file extension.
 
-``.msh`` (Gmsh) and ``.su2`` (SU2) are read and written here because meshio loses what
-morphing needs from them (physical and marker names, $Periodic); every other extension
+``.msh`` (Gmsh), ``.su2`` (SU2) and ``.cgns`` (CGNS/HDF5, through h5py) are read and written
+here because meshio loses what morphing needs from them (physical, marker and boundary
+condition names, $Periodic, periodic connections); every other extension
 meshio knows (``.vtu``, ``.vtk``, ``.mesh``, ``.xdmf``, ...) goes through meshio, for
 points and cells.  ``FORMATS`` maps an extension to its (reader, writer), meshio style;
 the CLI builds its choices from it.
@@ -15,10 +16,12 @@ from pathlib import Path
 import meshio
 
 from warp_opt.errors import InputError
-from warp_opt.io import meshio_formats, msh, su2
+from warp_opt.io import cgns, medit, meshio_formats, msh, su2
 from warp_opt.mesh.model import Mesh
 
-FORMATS = {".msh": (msh.read, msh.write), ".su2": (su2.read, su2.write)}
+FORMATS = {".msh": (msh.read, msh.write), ".su2": (su2.read, su2.write), ".cgns": (cgns.read, cgns.write)}
+# Medit: boundary and cell references kept as groups ref<N> and written back as the same numbers
+FORMATS[".mesh"] = (medit.read, medit.write)
 FORMATS.update({ext: (partial(meshio_formats.read, file_format=names[0]),
                       partial(meshio_formats.write, file_format=names[0]))
                 for ext, names in meshio.extension_to_filetypes.items() if ext not in FORMATS})
