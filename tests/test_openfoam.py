@@ -1,0 +1,322 @@
+"""The OpenFOAM evaluator: the extruded polyMesh (pure numpy, always run), then simpleFoam runs on a
+coarse cascade passage (skipped with the install hint when OpenFOAM is missing)."""
+from __future__ import annotations
+
+import math
+import os
+
+import numpy as np
+import pytest
+
+from warp_opt.errors import InputError
+from warp_opt.evaluate import EvaluationError
+from warp_opt.evaluate.openfoam import INSTALL_HINT, OpenFOAMEvaluator, OpenFOAMMissing, available
+from warp_opt.evaluate.openfoam.polymesh import extrude, passage_polymesh
+from warp_opt.evaluate.openfoam.run import Convergence, Monitor
+
+needs_openfoam = pytest.mark.skipif(not available(), reason=INSTALL_HINT)
+
+# the README case's blade on a coarse passage (about 2 000 triangles)
+CASE = """
+[case]
+name = "openfoam_test"
+mode = "free-all"
+[cascade]
+pitch = 0.8
+x_inlet = -1.0
+x_outlet = 2.0
+[mesh]
+size = 2.0
+n_points = 300
+[blade]
+inlet_metal_angle = 40.0
+outlet_metal_angle = 5.0
+stagger = 20.0
+loading = 0.5
+max_thickness = 0.1
+max_thickness_position = 0.4
+le_radius = 0.01
+te_thickness = 0.01
+[design]
+{design}
+"""
+
+
+def _built(tmp_path, design: str):
+    from warp_opt.cases import build_case, load_case
+    from warp_opt.morph import Morpher
+
+    path = tmp_path / f"case{abs(hash(design))}.toml"
+    path.write_text(CASE.format(design=design))
+    case = load_case(path)
+    built = build_case(case)
+    result = Morpher(built.mesh, built.treatment, min_quality=case.min_quality).morph(built.motion)
+    assert result.report.valid
+    return built, result.mesh
+
+
+@pytest.fixture(scope="module")
+def passages(tmp_path_factory):
+    """(base mesh, base geometry), and two morphs of it: a new design and the base blade shifted pitchwise."""
+    tmp = tmp_path_factory.mktemp("openfoam_cases")
+    built, _ = _built(tmp, "")
+    design, design_mesh = _built(tmp, "inlet_metal_angle = 42.0\noutlet_metal_angle = 3.0\nmax_thickness = 0.12")
+    shifted, shifted_mesh = _built(tmp, "pitchwise_shift = 0.2")
+    return {"base": (built.mesh, built.base), "design": (design_mesh, design.new),
+            "shifted": (shifted_mesh, shifted.new)}
+
+
+# -- the polyMesh, without OpenFOAM ----------------------------------------------------------
+def _cell_closure(poly):
+    """Per cell, the sum of its outward face-area vectors (zero for a closed cell) and its faces."""
+    faces = [poly.internal] + [f for p in poly.patches for f in p.faces]
+    owner = np.concatenate([poly.owner] + [p.cells for p in poly.patches])
+    total = np.zeros((poly.n_cells, 3))
+    centre = np.zeros((poly.n_cells, 3))
+    count = np.zeros(poly.n_cells)
+    start = 0
+    for block in faces:
+        p = poly.points[block]
+        area = 0.5 * sum(np.cross(p[:, j] - p[:, 0], p[:, j + 1] - p[:, 0]) for j in range(1, block.shape[1] - 1))
+        own = owner[start:start + len(block)]
+        np.add.at(total, own, area)
+        if start < len(poly.internal):
+            np.add.at(total, poly.neighbour[start:start + len(block)], -area)
+        start += len(block)
+    return total, centre, count
+
+
+def _square(n=4, shape="quads"):
+    """Unit square: quads, triangles, or mixed (the first column of quads split into triangles)."""
+    xs = np.linspace(0, 1, n + 1)
+    X, Y = np.meshgrid(xs, xs, indexing="ij")
+    pts = np.c_[X.ravel(), Y.ravel()]
+    idx = np.arange((n + 1) ** 2).reshape(n + 1, n + 1)
+    a, b, c, d = idx[:-1, :-1].ravel(), idx[1:, :-1].ravel(), idx[1:, 1:].ravel(), idx[:-1, 1:].ravel()
+    first = np.arange(len(a)) < n
+    if shape == "quads":
+        cells = [np.c_[a, b, c, d]]
+    elif shape == "triangles":
+        cells = [np.c_[a, b, c], np.c_[a, c, d]]
+    else:
+        cells = [np.c_[a, b, c, d][~first], np.c_[a, b, c][first], np.c_[a, c, d][first][:, ::-1]]
+    boundary = {"bottom": np.c_[idx[:-1, 0], idx[1:, 0]], "top": np.c_[idx[1:, n], idx[:-1, n]],
+                "left": np.c_[idx[0, 1:], idx[0, :-1]], "right": np.c_[idx[n, :-1], idx[n, 1:]]}
+    return pts, cells, boundary, idx
+
+
+@pytest.mark.parametrize("shape", ["quads", "triangles", "mixed"])
+def test_extrusion_is_closed_upper_triangular_and_outward(shape):
+    pts, cells, boundary, idx = _square(shape=shape)   # (mixed: one triangle block stored clockwise)
+    poly = extrude(pts, cells, boundary, cyclic=("bottom", "top", idx[:, 0], idx[:, -1]), thickness=0.1)
+    n_cells = sum(len(c) for c in cells)
+    assert poly.n_cells == n_cells
+    assert np.all(poly.owner < poly.neighbour)
+    key = poly.owner.astype(np.int64) * n_cells + poly.neighbour
+    assert np.all(np.diff(key) > 0)                        # upper-triangular order
+    total, _, _ = _cell_closure(poly)
+    assert np.abs(total).max() < 1e-12                     # every cell closed with consistently oriented faces
+    # every face points out of its owner: from the owner's centroid towards the face
+    centroid = np.zeros((n_cells, 3))
+    centroid[:, :2] = np.concatenate([pts[c].mean(axis=1) for c in cells])
+    centroid[:, 2] = 0.05
+    faces_per_cell = np.bincount(np.concatenate([poly.owner, poly.neighbour]), minlength=n_cells)
+    for p in [*poly.patches]:
+        start = 0
+        for block in p.faces:
+            q = poly.points[block]
+            own = p.cells[start:start + len(block)]
+            start += len(block)
+            normal = np.cross(q[:, 1] - q[:, 0], q[:, 2] - q[:, 0])
+            assert np.all(np.einsum("ij,ij->i", normal, q.mean(axis=1) - centroid[own]) > 0), p.name
+            faces_per_cell += np.bincount(own, minlength=n_cells)
+    # hexahedra from quads (6 faces), prisms from triangles (5)
+    sizes = np.concatenate([np.full(len(c), c.shape[1]) for c in cells])
+    assert np.array_equal(faces_per_cell, sizes + 2)
+
+
+def test_cyclic_faces_are_translated_images_point_by_point():
+    pts, cells, boundary, idx = _square(n=5)
+    poly = extrude(pts, cells, boundary, cyclic=("bottom", "top", idx[:, 0], idx[:, -1]), thickness=0.1)
+    lower, upper = poly.patch("bottom"), poly.patch("top")
+    a, b = poly.points[lower.faces[0]], poly.points[upper.faces[0]]
+    # point 0 pairs with point 0, then the upper face runs backwards (cyclicPolyPatch's convention)
+    assert np.allclose(b[:, 0], a[:, 0] + [0, 1, 0])
+    assert np.allclose(b[:, 1:], a[:, :0:-1] + [0, 1, 0])
+    with pytest.raises(InputError, match="node-matched|partner|image"):
+        extrude(pts, cells, boundary, cyclic=("bottom", "top", idx[:, 0], idx[::-1, -1]), thickness=0.1)
+
+
+def test_every_boundary_edge_needs_a_group():
+    pts, cells, boundary, _ = _square()
+    boundary.pop("left")
+    with pytest.raises(InputError, match="in no group"):
+        extrude(pts, cells, boundary)
+
+
+def test_passage_polymesh_keeps_the_cell_numbering_of_a_morph(passages):
+    base, _ = passages["base"]
+    design, _ = passages["design"]
+    a, b = passage_polymesh(base), passage_polymesh(design)
+    assert np.array_equal(a.owner, b.owner) and np.array_equal(a.neighbour, b.neighbour)
+    assert [p.name for p in a.patches] == [p.name for p in b.patches]
+    assert a.patch("blade").n_faces == len(base.group("blade").facets)
+
+
+# -- the convergence monitor, on a made-up log ---------------------------------------------
+def _log(values, residual):
+    for chunk in _log_chunks(values, residual):
+        yield from chunk.splitlines(keepends=True)
+
+
+def _log_chunks(values, residual):
+    for i, (loss, angle) in enumerate(values, 1):
+        yield f"Time = {i}\n"
+        for f in ("Ux", "Uy", "p"):
+            yield f"smoothSolver:  Solving for {f}, Initial residual = {residual(i)}, Final residual = 1e-9, " \
+                  "No Iterations 2\n"
+        p0o = 0.5 - 0.5 * loss
+        yield f"    weightedAverage(inlet) of p0 = 0.5\n    weightedAverage(outlet) of p0 = {p0o}\n"
+        t = math.tan(math.radians(angle))
+        yield f"    weightedAverage(outlet) of U = (0.8 {0.8 * t} 0)\n"
+        yield "    areaAverage(inlet) of p = -0.15\n    areaAverage(outlet) of p = 0\n"
+
+
+def test_monitor_needs_residuals_and_settled_objectives():
+    c = Convergence(residual=1e-4, window=10, loss_rel=1e-3, angle=0.01)
+    # residuals low from the start, but the loss still drifting: not converged until it settles
+    drifting = [(0.03 * (1 + 0.5 * math.exp(-i / 10)), 15.0) for i in range(120)]
+    m = Monitor(c, ("Ux", "Uy", "p"))
+    stop = None
+    for line in _log(drifting, lambda i: 1e-6):
+        m.feed(line)
+        if m.converged and stop is None:
+            stop = m.history.last.number
+    assert stop is not None and 45 < stop < 80
+    # settled objectives but residuals above target: never converged
+    m = Monitor(c, ("Ux", "Uy", "p"))
+    for line in _log([(0.03, 15.0)] * 40, lambda i: 1e-3):
+        m.feed(line)
+    assert not m.converged and "residuals above" in m.why_not()
+    m = Monitor(c, ("Ux", "Uy", "p"))
+    for line in _log([(0.03, 15.0)] * 40, lambda i: 1e-6 * 10 ** i):
+        m.feed(line)
+        if m.diverged:
+            break
+    assert "residual reached" in m.diverged
+    first = m.history.iterations[0]
+    assert first.loss == pytest.approx(0.03) and first.outlet_angle == pytest.approx(15.0)
+    assert first.pressure_rise == pytest.approx(0.3)
+
+
+def test_options_are_checked():
+    with pytest.raises(InputError, match="inlet_angle"):
+        OpenFOAMEvaluator()
+    with pytest.raises(InputError, match="turbulence"):
+        OpenFOAMEvaluator(inlet_angle=40.0, turbulence="kEpsilonX")
+    with pytest.raises(InputError, match="unknown option"):
+        OpenFOAMEvaluator(inlet_angle=40.0, reynold=1e5)
+
+
+def test_missing_openfoam_is_an_input_error_with_the_install_hint(passages, monkeypatch, tmp_path):
+    monkeypatch.setenv("PATH", str(tmp_path))
+    mesh, geometry = passages["base"]
+    with pytest.raises(OpenFOAMMissing, match="apt-get install openfoam") as e:
+        OpenFOAMEvaluator(inlet_angle=40.0).evaluate(mesh, geometry, {})
+    assert isinstance(e.value, InputError)
+
+
+# -- simpleFoam ------------------------------------------------------------------------------
+@pytest.fixture(scope="module")
+def solved(passages, tmp_path_factory):
+    """The base design prepared (solved cold, its fields kept), then the two morphs solved warm and cold."""
+    if not available():
+        pytest.skip(INSTALL_HINT)
+    run_dir = tmp_path_factory.mktemp("openfoam_run")
+    ev = OpenFOAMEvaluator(inlet_angle=40.0)
+    mesh, geometry = passages["base"]
+    prepared = ev.prepare(run_dir, mesh, geometry)
+    out = {"prepared": prepared, "run_dir": run_dir, "evaluator": ev}
+    for name in ("design", "shifted"):
+        m, g = passages[name]
+        out[name, "warm"] = ev.evaluate(m, g, {"openfoam_base": prepared["base_fields"]}).info
+        cold = OpenFOAMEvaluator(inlet_angle=40.0, warm_start=False)
+        out[name, "cold"] = cold.evaluate(m, g, {"workdir": str(run_dir), "name": name}).info
+    return out
+
+
+@needs_openfoam
+def test_check_mesh_passes_on_base_and_morphed_meshes(solved):
+    base = solved["prepared"]["base"]
+    for result in (base, solved["design", "cold"], solved["shifted", "cold"]):
+        assert result["check_mesh"]["ok"]
+        assert 0 < result["check_mesh"]["non_orthogonality_max"] < 70
+    assert not (solved["run_dir"] / "design").exists()        # the case directory is removed unless keep
+
+
+@needs_openfoam
+def test_a_converged_run_is_a_plausible_compressor_cascade(solved, passages):
+    from warp_opt.evaluate.potential import PotentialEvaluator
+
+    base = solved["prepared"]["base"]
+    assert base["converged"] and base["openfoam_version"] == "v1912"
+    assert 0.0 < base["loss_coefficient"] < 0.2
+    assert 0.0 < base["pressure_rise_coefficient"] < 1.0
+    assert max(base["residuals"].values()) <= 1e-4
+    assert base["y_plus"]["max"] > base["y_plus"]["mean"] > 0
+    assert base["deviation_deg"] == pytest.approx(base["outlet_angle_deg"] - 5.0)
+    mesh, geometry = passages["base"]
+    inviscid = PotentialEvaluator(inlet_angle=40.0).solve(mesh, geometry).outlet_angle_deg
+    # viscous deviation: the flow turns less than the inviscid flow (k-omega SST on these wall-function
+    # meshes: 6-8 degrees less, its suction side separating ahead of the trailing edge; docs/openfoam.md)
+    assert inviscid + 1.0 <= base["outlet_angle_deg"] <= inviscid + 10.0
+
+
+@needs_openfoam
+def test_a_pitchwise_translated_blade_is_the_same_cascade(solved):
+    base, shifted = solved["prepared"]["base"], solved["shifted", "cold"]
+    assert shifted["outlet_angle_deg"] == pytest.approx(base["outlet_angle_deg"], abs=0.2)
+    assert shifted["loss_coefficient"] == pytest.approx(base["loss_coefficient"], rel=0.02)
+
+
+@needs_openfoam
+def test_warm_start_reaches_the_cold_answer(solved):
+    for name in ("design", "shifted"):
+        warm, cold = solved[name, "warm"], solved[name, "cold"]
+        assert warm["warm_start"] and not cold["warm_start"] and warm["converged"]
+        assert warm["loss_coefficient"] == pytest.approx(cold["loss_coefficient"], rel=0.01)
+        assert warm["outlet_angle_deg"] == pytest.approx(cold["outlet_angle_deg"], abs=0.1)
+        assert warm["iterations"] < cold["iterations"]
+    # the design changed the flow: the warm run found its own answer, not the base design's
+    d, b = solved["design", "warm"], solved["prepared"]["base"]
+    assert abs(d["loss_coefficient"] / b["loss_coefficient"] - 1) > 0.02
+
+
+@needs_openfoam
+def test_prepare_reuses_the_stored_base_fields(solved, passages):
+    ev = OpenFOAMEvaluator(inlet_angle=40.0)
+    mesh, geometry = passages["base"]
+    again = ev.prepare(solved["run_dir"], mesh, geometry)
+    assert again["base_iterations"] == solved["prepared"]["base_iterations"]
+    assert again["base"]["loss_coefficient"] == solved["prepared"]["base"]["loss_coefficient"]
+
+
+@needs_openfoam
+def test_an_unconverged_run_is_an_evaluation_error(passages):
+    mesh, geometry = passages["base"]
+    with pytest.raises(EvaluationError, match="not converged after 30 iterations"):
+        OpenFOAMEvaluator(inlet_angle=40.0, max_iterations=30, window=10, check_mesh=False).evaluate(mesh, geometry)
+
+
+@needs_openfoam
+def test_a_timeout_kills_the_run(passages):
+    mesh, geometry = passages["base"]
+    with pytest.raises(EvaluationError, match="timed out"):
+        OpenFOAMEvaluator(inlet_angle=40.0, timeout=0.5, check_mesh=False).evaluate(mesh, geometry)
+
+
+def test_threads_are_bounded():
+    from warp_opt.evaluate.openfoam.run import openfoam_env
+    env = openfoam_env()
+    assert env["OMP_NUM_THREADS"] == "1"
+    assert os.path.isdir(env.get("WM_PROJECT_DIR", "/")) or not available()
