@@ -45,7 +45,7 @@ def cmd_bench(args) -> int:
 
 def add_command(sub):
     p = sub.add_parser("bench", help="morph against gmsh regeneration at several sizes, side by side")
-    p.add_argument("--quick", action="store_true", help="small sizes only (under two minutes)")
+    p.add_argument("--quick", action="store_true", help="small sizes only (about 20 s on 2 cores)")
     p.add_argument("--out", metavar="DIR", help="write performance.png (log-log) here")
     p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
     p.set_defaults(func=cmd_bench)

@@ -406,9 +406,9 @@ def sweep(x, u_ptr, u_nodes, node_unit, ue_ptr, ue_from, ue_to, us_ptr, us_verts
 
 
 # libgomp's default spin-waiting at the per-colour barriers steals the core that a
-# descheduled thread needs when other jobs share this 2-core machine (2D benchmark, smoothing
-# with 2 threads: 3.6 s with the default against 0.32 s sleeping, under another job's load;
-# 0.52 s against 0.44 s next to one busy loop; no difference on an idle machine).  libgomp
+# descheduled thread needs when other jobs share the machine's cores (2D benchmark on 2 cores,
+# smoothing with 2 threads: 3.6 s with the default against 0.32 s sleeping, under another job's
+# load; 0.52 s against 0.44 s next to one busy loop; no difference on an idle machine).  libgomp
 # reads it when numba first loads it, after this import; an explicit setting wins.
 os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 
