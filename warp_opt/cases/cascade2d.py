@@ -4,6 +4,13 @@ It builds the base blade from ``[blade]``, meshes its periodic passage with gmsh
 (``[cascade]``, ``[mesh]``), applies the design change of ``[design]`` (blade parameters
 that differ from the base, and/or a rigid pitchwise shift of the blade, fixed or found from
 a target gap), and morphs the base mesh in the case's mode.
+
+``[blade] file = "PATH"`` (relative to the case file) imports the user's own profile instead
+of building a family blade (:mod:`warp_opt.geometry.profile`; it stays in the file's units
+and position, ``blade_le`` does not apply); ``[parameterisation]`` chooses the design
+variables (:mod:`warp_opt.geometry.parameterisation`): the family's parameters (``kind =
+"blade"``, the default) or perturbations of the base blade (``"ffd"``, ``"camber_thickness"``),
+which ``[design]`` may then set.  docs/profiles.md describes both.
 """
 from __future__ import annotations
 
@@ -15,6 +22,9 @@ from warp_opt.cases.spec import Case, CaseKind, with_boundary_table
 from warp_opt.errors import InputError
 from warp_opt.geometry import BladeParams, Gap, blade_contour, check_cascade, gap_to_curve, neighbour_gap
 from warp_opt.geometry.cascade import check_inside_fixed_passage
+from warp_opt.geometry.parameterisation import check_table as check_parameterisation
+from warp_opt.geometry.parameterisation import make_parameterisation, variables_of
+from warp_opt.geometry.profile import load_profile, profile_geometry
 from warp_opt.mesh.boundary import BoundaryMotion, Displace, Treatment
 from warp_opt.mesh.model import Mesh
 from warp_opt.mesh.modes import treatment_for_mode
@@ -23,21 +33,39 @@ from warp_opt.util.schema import REQUIRED, check_table
 
 DESIGN_KEYS = {"pitchwise_shift": (float, 0.0), "target_gap": (float, 0.0),
                "gap_reference": (str, "periodic")}
+# [blade] of an imported profile: the file (relative to the case file), its format and placement
+IMPORT_KEYS = {"file": (str, REQUIRED), "format": (str, "auto"), "scale": (float, 1.0),
+               "translate": (list, [0.0, 0.0]), "rotate": (float, 0.0)}
+# the default of blade_le, told apart (by identity) from a blade_le the case gives
+_BLADE_LE = [0.0, 0.0]
 TABLES = {
     "cascade": {"pitch": (float, REQUIRED), "x_inlet": (float, REQUIRED), "x_outlet": (float, REQUIRED),
-                "periodic_shape": (str, "camber"), "blade_le": (list, [0.0, 0.0])},
-    "blade": None,    # BladeParams names, checked by BladeParams.from_mapping
-    "design": None,   # BladeParams names plus DESIGN_KEYS
+                "periodic_shape": (str, "camber"), "blade_le": (list, _BLADE_LE)},
+    "blade": None,    # BladeParams names (BladeParams.from_mapping), or IMPORT_KEYS with a file
+    "design": None,   # the parameterisation's variables (BladeParams names by default) plus DESIGN_KEYS
+    "parameterisation": None,   # warp_opt.geometry.parameterisation.check_table
 }
 
 
 def _check_table(name: str, values: dict) -> dict:
+    if name == "blade" and "file" in values:
+        out = check_table("[blade]", values, IMPORT_KEYS)
+        t = out["translate"]
+        if len(t) != 2 or not all(isinstance(v, (int, float)) and not isinstance(v, bool) and np.isfinite(v)
+                                  for v in t):
+            raise InputError(f"[blade] translate: expected [dx, dy], got {t!r}")
+        if out["scale"] <= 0:
+            raise InputError(f"[blade] scale must be positive, got {out['scale']:g}")
+        return out
     if name == "blade":
         BladeParams.from_mapping(values)
         return dict(values)
+    if name == "parameterisation":
+        check_parameterisation(values)
+        return dict(values)
+    # [design]: the variables are checked against the parameterisation in _check
     extra = {k: v for k, v in values.items() if k in DESIGN_KEYS}
     params = {k: v for k, v in values.items() if k not in DESIGN_KEYS}
-    BladeParams.from_mapping(params)
     return {**params, **check_table(f"[{name}]", extra, DESIGN_KEYS)}
 
 
@@ -46,6 +74,28 @@ def _check(tables: dict) -> None:
         raise InputError("[design] gap_reference: 'periodic' or 'neighbour'")
     if tables["cascade"]["pitch"] <= 0:
         raise InputError("[cascade] pitch must be positive")
+    imported = "file" in tables["blade"]
+    if imported and tables["cascade"]["blade_le"] is not _BLADE_LE:
+        raise InputError("[cascade] blade_le does not apply to an imported blade ([blade] file): the profile "
+                         "stays where the file puts it; move it with [blade] translate")
+    variables = {k: v for k, v in tables["design"].items() if k not in DESIGN_KEYS}
+    kind, _ = check_parameterisation(tables["parameterisation"])
+    if kind == "blade" and not imported:
+        BladeParams.from_mapping(variables)
+        return
+    if kind == "blade":
+        if variables:
+            raise InputError(f"[design] {', '.join(sorted(variables))}: an imported blade ([blade] file) has no "
+                             f"blade-family parameters; perturb it with a [parameterisation] kind = \"ffd\" or "
+                             f"\"camber_thickness\"")
+        return
+    known = {v.name: v for v in variables_of(tables["parameterisation"])}
+    for key, value in variables.items():
+        if key not in known:
+            raise InputError(f"[design]: unknown design variable '{key}' for [parameterisation] kind = \"{kind}\"")
+        v = known[key]
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not v.lower <= value <= v.upper:
+            raise InputError(f"[design] {key} = {value!r}: expected a number in [{v.lower:g}, {v.upper:g}]")
 
 
 @dataclass
@@ -70,7 +120,26 @@ def contour_size(case: Case) -> int:
     return max(8, 2 * int(round(m["n_points"] / m["size"] / 2)))
 
 
+def is_imported(case: Case) -> bool:
+    """Does the case's blade come from a profile file ([blade] file)?"""
+    return "file" in case.table("blade")
+
+
+def perturbs_base(case: Case) -> bool:
+    """Are the case's design variables perturbations of its base blade (an imported blade, or a
+    [parameterisation] other than the family's), rather than the family's parameters?"""
+    return is_imported(case) or case.table("parameterisation").get("kind", "blade") != "blade"
+
+
 def base_geometry(case: Case, params=None):
+    if is_imported(case) and params is None:
+        b = case.table("blade")
+        try:
+            profile = load_profile(case.path.parent / b["file"], scale=b["scale"], translate=b["translate"],
+                                   rotate=b["rotate"], format=b["format"])
+        except InputError as e:
+            raise InputError(f"{case.path}: [blade] file: {e}") from None
+        return profile_geometry(profile, contour_size(case))
     c = case.table("cascade")
     p = params or BladeParams.from_mapping(case.table("blade"))
     return blade_contour(p, contour_size(case), le=tuple(c["blade_le"]))
@@ -91,6 +160,42 @@ def design_params(case: Case, overrides: dict | None = None):
     values.update({k: v for k, v in case.table("design").items() if k not in DESIGN_KEYS})
     values.update(overrides or {})
     return BladeParams.from_mapping(values)
+
+
+# (id(base), table) -> (base, Parameterisation): built once per base geometry, reused per design
+_PARAMETERISATIONS: dict = {}
+
+
+def case_parameterisation(case: Case, base):
+    """The case's [parameterisation] around its base geometry `base`."""
+    table = case.table("parameterisation")
+    if is_imported(case) and table.get("kind", "blade") == "blade":
+        raise InputError(f"{case.path}: an imported blade ([blade] file) is changed through a "
+                         f"[parameterisation] kind = \"ffd\" or \"camber_thickness\"")
+    key = (id(base), repr(sorted(table.items())))
+    hit = _PARAMETERISATIONS.get(key)
+    if hit is not None and hit[0] is base:
+        return hit[1]
+    le = tuple(case.table("cascade")["blade_le"])
+    par = make_parameterisation(table, base,
+                                blade=lambda d: blade_contour(design_params(case, d), contour_size(case), le=le))
+    if len(_PARAMETERISATIONS) >= 8:
+        _PARAMETERISATIONS.pop(next(iter(_PARAMETERISATIONS)))
+    _PARAMETERISATIONS[key] = (base, par)
+    return par
+
+
+def design_geometry(case: Case, base, overrides: dict | None = None):
+    """The changed design's geometry: the base, changed by the [design] variables, then by
+    `overrides` (a GeometryError when the design is rejected)."""
+    if not perturbs_base(case):
+        return blade_contour(design_params(case, overrides), contour_size(case),
+                             le=tuple(case.table("cascade")["blade_le"]))
+    values = {k: v for k, v in case.table("design").items() if k not in DESIGN_KEYS}
+    values.update(overrides or {})
+    if not values:
+        return base
+    return case_parameterisation(case, base).geometry(values)
 
 
 def narrowest_gap(contour: np.ndarray, case: Case, curves: list):
@@ -131,8 +236,7 @@ def build_case(case: Case, threads: int = 1, overrides: dict | None = None, mesh
     mesh = mesh if mesh is not None else base_mesh(case, base, threads)
     if curves is None:
         curves = [mesh.boundary_polyline("periodic_lower"), mesh.boundary_polyline("periodic_upper")]
-    params = design_params(case, overrides)
-    new = blade_contour(params, contour_size(case), le=tuple(case.table("cascade")["blade_le"]))
+    new = design_geometry(case, base, overrides)
     d = case.table("design")
     contour = new.contour
     shift = d["pitchwise_shift"]

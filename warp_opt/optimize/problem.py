@@ -48,6 +48,7 @@ import numpy as np
 from pymoo.core.problem import ElementwiseProblem, LoopedElementwiseEvaluation
 
 from warp_opt.cases import Case, build_case, design_params, load_case
+from warp_opt.cases.cascade2d import perturbs_base
 from warp_opt.errors import GeometryError, InfeasibleDesign, InputError, WarpOptError
 from warp_opt.evaluate import EvaluationError, get_evaluator
 from warp_opt.geometry import check_finite, crossings, gap_to_curve
@@ -257,10 +258,11 @@ class CascadeProblem(ElementwiseProblem):
     def _geometry(self, ctx: Context, overrides: dict):
         """(BladeGeometry, BoundaryMotion of the blade nodes, gap in the length unit);
         GeometryError / InfeasibleDesign when the design is rejected."""
-        p = design_params(self.case, overrides)
-        check_finite(p)
+        p = None if perturbs_base(self.case) else design_params(self.case, overrides)
+        if p is not None:
+            check_finite(p)
         limit = self.spec.max_chord_angle
-        worst = max(abs(p.inlet_metal_angle - p.stagger), abs(p.outlet_metal_angle - p.stagger))
+        worst = 0.0 if p is None else max(abs(p.inlet_metal_angle - p.stagger), abs(p.outlet_metal_angle - p.stagger))
         if worst > limit:
             # a camber line nearly normal to its chord is a hook, not a compressor blade; the
             # blade family accepts up to 85 deg, the case may ask for less (docs/optimization.md)

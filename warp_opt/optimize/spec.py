@@ -6,8 +6,10 @@ import math
 from dataclasses import dataclass
 
 from warp_opt.cases import Case
+from warp_opt.cases.cascade2d import perturbs_base
 from warp_opt.errors import InputError
 from warp_opt.geometry import PARAMETERS
+from warp_opt.geometry.parameterisation import variables_of
 from warp_opt.util.schema import check_value
 
 #: objective value of a design that could not be scored (finite: pymoo and the plots need it)
@@ -72,8 +74,13 @@ def optimization_spec(case: Case) -> OptimizationSpec:
         raise InputError(f"{where}: unknown key(s) {', '.join(unknown)} (known: {', '.join(_OPT_KEYS)})")
     values = {key: default if key not in raw else check_value(where, key, raw[key], typ)
               for key, (typ, default) in _OPT_KEYS.items()}
-    if values["variables"] is None or not values["variables"]:
-        raise InputError(f"{where}: 'variables' is missing: give [optimization.variables] name = [lower, upper]")
+    if case.kind == "cascade2d" and perturbs_base(case):
+        values["variables"] = _perturbation_variables(case, values["variables"] or {}, where)
+        return _settings(values, where)
+    if not values["variables"]:
+        # the blade family's whole box, but the chord (a scale) and the trailing-edge thickness
+        values["variables"] = {n: [lo, hi] for n, (lo, hi, _, _) in PARAMETERS.items()
+                               if n not in ("chord", "te_thickness")}
     variables = []
     for name, bounds in values["variables"].items():
         if name not in PARAMETERS and name not in DERIVED:
@@ -94,6 +101,44 @@ def optimization_spec(case: Case) -> OptimizationSpec:
     for derived, (param, _, _) in DERIVED.items():
         if derived in names and param in names:
             raise InputError(f"{where} variables: give '{param}' or '{derived}', not both")
+    values["variables"] = tuple(variables)
+    return _settings(values, where)
+
+
+def _bounds(name, bounds, where: str) -> tuple[float, float]:
+    if (not isinstance(bounds, list) or len(bounds) != 2
+            or not all(isinstance(b, (int, float)) and not isinstance(b, bool) and math.isfinite(b) for b in bounds)
+            or not bounds[0] < bounds[1]):
+        raise InputError(f"{where} variables: {name} = {bounds!r}: expected [lower, upper] with lower < upper")
+    return float(bounds[0]), float(bounds[1])
+
+
+def _perturbation_variables(case: Case, narrowed: dict, where: str) -> tuple:
+    """The [parameterisation]'s variables over their whole bounds, or the ones [optimization.variables]
+    lists, within narrower bounds."""
+    table = case.table("parameterisation")
+    kind = table.get("kind", "blade")
+    if kind == "blade":
+        raise InputError(f"{case.path}: an imported blade ([blade] file) is optimised through a "
+                         f"[parameterisation] kind = \"ffd\" or \"camber_thickness\"")
+    known = {v.name: v for v in variables_of(table)}
+    if not narrowed:
+        return tuple(Variable(v.name, v.lower, v.upper) for v in known.values())
+    out = []
+    for name, bounds in narrowed.items():
+        if name not in known:
+            raise InputError(f"{where} variables: unknown variable '{name}' for [parameterisation] kind = \"{kind}\"")
+        lo, hi = _bounds(name, bounds, where)
+        v = known[name]
+        if not (v.lower <= lo and hi <= v.upper):
+            raise InputError(f"{where} variables: {name} bounds [{lo:g}, {hi:g}] leave the allowed range "
+                             f"[{v.lower:g}, {v.upper:g}]")
+        out.append(Variable(name, lo, hi))
+    return tuple(out)
+
+
+def _settings(values: dict, where: str) -> OptimizationSpec:
+    """The checks of the settings other than the variables, and the spec."""
     for key in ("objectives", "constraints"):
         v = values[key]
         if v is not None:
@@ -113,7 +158,6 @@ def optimization_spec(case: Case) -> OptimizationSpec:
             raise InputError(f"{where} {key}: must be at least 1, got {values[key]}")
     if values["best"] < 0 or values["worst"] < 0 or values["penalty"] <= 0:
         raise InputError(f"{where}: best and worst must be >= 0 and penalty > 0")
-    values["variables"] = tuple(variables)
     return OptimizationSpec(**values)
 
 
