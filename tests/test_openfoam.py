@@ -239,7 +239,7 @@ def solved(passages, tmp_path_factory):
     out = {"prepared": prepared, "run_dir": run_dir, "evaluator": ev}
     for name in ("design", "shifted"):
         m, g = passages[name]
-        out[name, "warm"] = ev.evaluate(m, g, {"openfoam_base": prepared["base_fields"]}).info
+        out[name, "warm"] = ev.evaluate(m, g, {"prepared": prepared}).info
         cold = OpenFOAMEvaluator(inlet_angle=40.0, warm_start=False)
         out[name, "cold"] = cold.evaluate(m, g, {"workdir": str(run_dir), "name": name}).info
     return out

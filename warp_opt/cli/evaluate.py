@@ -1,10 +1,11 @@
-"""``warp-opt evaluate CASE_OR_MESH``: score one design with an evaluator (the potential flow).
+"""``warp-opt evaluate CASE_OR_MESH``: score one design with an evaluator (the potential flow, OpenFOAM).
 
 A case file (``.toml``) builds its base mesh, applies its design change and morphs (as
 ``warp-opt case``), then evaluates the morphed mesh; a mesh file is evaluated as it is (it
 needs the groups blade, inlet, outlet, periodic_lower, periodic_upper; periodic pairs from
 the file or found by translation).  The flow angle comes from ``--inlet-angle`` /
-``--mean-angle``, else from the case's ``[evaluator]`` table.
+``--mean-angle``, else from the case's ``[evaluator]`` table; ``--evaluator openfoam`` also
+takes ``--reynolds`` and ``--turbulence`` (docs/openfoam.md).
 
 Exit status: 0 scored, 1 the morph gave no valid mesh or the evaluator could not score the
 design (one line on stderr), 2 bad input.
@@ -35,6 +36,10 @@ def add_command(sub) -> None:
                        help="inlet flow angle, degrees from the x axis (counter-clockwise positive)")
     angle.add_argument("--mean-angle", type=_angle, metavar="DEG",
                        help="vector-mean flow angle atan((tan a1 + tan a2) / 2) instead")
+    p.add_argument("--reynolds", type=_angle, metavar="RE",
+                   help="openfoam: Reynolds number on the chord (default 5e5, fully turbulent)")
+    p.add_argument("--turbulence", choices=("kOmegaSST", "SpalartAllmaras", "laminar"), default=None,
+                   help="openfoam: turbulence model (default kOmegaSST)")
     p.add_argument("--out", metavar="DIR", help="write cp.png and surface.csv (and the morphed mesh) here")
     p.add_argument("--threads", type=int, default=1, help="gmsh threads for a case's base mesh (default 1)")
     p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
@@ -48,9 +53,14 @@ def _options(args, table: dict) -> tuple[str, dict]:
     name = args.evaluator or named or "potential"
     if named is not None and named != name:
         options = {}          # the table configures another evaluator than the one asked for
+    if name == "openfoam":
+        return name, _openfoam_options(args, options)
+    if args.reynolds is not None or args.turbulence is not None:
+        raise InputError(f"--reynolds / --turbulence belong to the openfoam evaluator, not '{name}'")
     if args.inlet_angle is not None or args.mean_angle is not None:
         if name != "potential":
-            raise InputError(f"--inlet-angle / --mean-angle belong to the potential evaluator, not '{name}'")
+            raise InputError(f"--inlet-angle / --mean-angle belong to the potential and openfoam evaluators, "
+                             f"not '{name}'")
         options.pop("inlet_angle", None)
         options.pop("mean_angle", None)
         if args.inlet_angle is not None:
@@ -61,6 +71,21 @@ def _options(args, table: dict) -> tuple[str, dict]:
         raise InputError("the potential evaluator needs a flow angle: give --inlet-angle DEG or --mean-angle DEG "
                          "(or inlet_angle / mean_angle in the case's [evaluator] table)")
     return name, options
+
+
+def _openfoam_options(args, options: dict) -> dict:
+    if args.mean_angle is not None:
+        raise InputError("the openfoam evaluator takes --inlet-angle DEG, not --mean-angle")
+    if args.inlet_angle is not None:
+        options["inlet_angle"] = args.inlet_angle
+    if args.reynolds is not None:
+        options["reynolds"] = args.reynolds
+    if args.turbulence is not None:
+        options["turbulence"] = args.turbulence
+    if "inlet_angle" not in options:
+        raise InputError("the openfoam evaluator needs an inlet flow angle: give --inlet-angle DEG "
+                         "(or inlet_angle in the case's [evaluator] table)")
+    return options
 
 
 def _get(name: str, options: dict):
@@ -107,7 +132,7 @@ def cmd_evaluate(args) -> int:
         from warp_opt.io import read_mesh
 
         name, options = _options(args, {})
-        if name != "potential":
+        if name not in ("potential", "openfoam"):
             raise InputError(f"the '{name}' evaluator scores a design's geometry too: give a case file, "
                              "not a mesh")
         evaluator = _get(name, options)
@@ -130,7 +155,9 @@ def cmd_evaluate(args) -> int:
         return 1
     report.update(evaluator=name, valid=True, **({} if solution is None else solution.as_dict()),
                   objectives=evaluation.objectives, constraints=evaluation.constraints)
-    if solution is None:
+    if name == "openfoam":
+        report.update(evaluation.info)      # its result keys at the top level, as the potential flow's
+    elif solution is None:
         report["info"] = evaluation.info
     if out_dir is not None and solution is not None:
         from warp_opt.evaluate.potential import plot_cp, write_surface_csv
@@ -148,6 +175,18 @@ def cmd_evaluate(args) -> int:
             report["final_mesh"] = str(out_dir / "final.msh")
     if args.json:
         print(json.dumps(report))
+        return 0
+    if name == "openfoam":
+        r = evaluation.info
+        print(f"{report.get('case', target.name)}: {r['solver']} ({r['openfoam_version']}) on {r['cells']} cells, "
+              f"Re {r['reynolds']:.3g}: converged in {r['iterations']} iterations ({r['seconds']:.1f} s)")
+        print(f"  flow angles: inlet {r['inlet_angle_deg']:.3f}, outlet {r['outlet_angle_deg']:.3f} deg; "
+              f"turning {r['turning_deg']:.3f} deg" + ("" if r["deviation_deg"] is None
+                                                        else f"; deviation {r['deviation_deg']:.3f} deg"))
+        print(f"  loss coefficient {r['loss_coefficient']:.5f}, pressure rise coefficient "
+              f"{r['pressure_rise_coefficient']:.4f}; y+ mean {r['y_plus']['mean']:.1f}, max {r['y_plus']['max']:.1f}")
+        if "cp_plot" in r:
+            print(f"  written: {r['cp_plot']}")
         return 0
     if solution is None:
         print(f"{target.name}: {name}: objectives {evaluation.objectives}, constraints {evaluation.constraints}")

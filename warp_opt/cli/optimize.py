@@ -117,7 +117,7 @@ def cmd_optimize(args) -> int:
         "evaluations": result.evaluations, "computed": result.computed, "generations": result.generations,
         "workers": workers, "seconds": result.seconds, "total_seconds": time.perf_counter() - t0,
         "best": [b["mesh"] for b in best], "best_reproduced": reproduced, "csv": str(csv_path),
-        "figures": [str(f) for f in figures],
+        "figures": [str(f) for f in figures], "base_iterations": problem.evaluator_state.get("base_iterations"),
     }
     if args.json:
         print(json.dumps(report))
@@ -170,6 +170,7 @@ def cmd_sweep(args) -> int:
         directory.mkdir(parents=True, exist_ok=True)
         write_run(directory, {"kind": "sweep", "version": __version__, "case_path": str(case.path),
                               "case_text": case.text, "samples": args.samples, "seed": args.seed})
+        problem.prepare_evaluator(directory)
         with ResultStore(directory) as store, Progress(f"sweep {case.name}", not args.json) as bar:
             result = run_sweep(problem, args.samples, args.seed, store, bar)
             csv_path = store.export_csv(directory / "evaluations.csv", problem.variable_names,
@@ -184,7 +185,8 @@ def cmd_sweep(args) -> int:
     summary = dict(result.summary)
     summary.update(case=case.name, out=str(directory), seed=args.seed, workers=workers,
                    variables=list(problem.variable_names), worst=worst, csv=str(csv_path), figures=[str(figure)],
-                   total_seconds=time.perf_counter() - t0)
+                   total_seconds=time.perf_counter() - t0,
+                   base_iterations=problem.evaluator_state.get("base_iterations"))
     if args.json:
         print(json.dumps(summary))
     else:

@@ -55,6 +55,7 @@ REGISTRY = {
     "stub": "warp_opt.evaluate.stub:StubEvaluator",
     "command": "warp_opt.evaluate.command:CommandEvaluator",
     "potential": "warp_opt.evaluate.potential:PotentialEvaluator",
+    "openfoam": "warp_opt.evaluate.openfoam:OpenFOAMEvaluator",
 }
 
 

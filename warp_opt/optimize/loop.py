@@ -116,6 +116,7 @@ def run_optimization(problem: CascadeProblem, directory, *, algorithm: str | Non
                              f"or choose another --out")
         directory.mkdir(parents=True, exist_ok=True)
         write_run(directory, current)
+    problem.prepare_evaluator(directory)     # once per run, before any design (the warm start's base solve)
     state = load_checkpoint(directory) if resume else None
     if state is not None:
         algo, done = state["algorithm"], int(state["generation"])

@@ -116,6 +116,7 @@ class CascadeProblem(ElementwiseProblem):
                          elementwise_runner=runner or LoopedElementwiseEvaluation())
         self.workdir = None if workdir is None else str(workdir)
         self.records: list[dict] = []
+        self.evaluator_state: dict = {}   # what the evaluator's prepare() returned (prepare_evaluator)
         self.expected_digest: str | None = None
         self._key = text_digest(json.dumps(
             [case.mode, case.min_quality, case.tables, self.evaluator_name], sort_keys=True, default=str))
@@ -153,6 +154,19 @@ class CascadeProblem(ElementwiseProblem):
         ctx = self.context
         self.expected_digest = ctx.digest
         return ctx
+
+    def prepare_evaluator(self, run_dir) -> dict:
+        """Call the evaluator's optional ``prepare(run_dir, base_mesh, base_geometry, context)`` once per
+        run, before any evaluation (the openfoam evaluator solves the base design there and keeps its
+        fields in ``run_dir`` for the warm starts).  What it returns is kept in ``evaluator_state``,
+        pickled with the problem to every worker and handed to every design's evaluation as
+        ``context['prepared']``."""
+        ctx = self.context
+        hook = getattr(ctx.evaluator, "prepare", None)
+        if hook is not None:
+            self.evaluator_state = dict(hook(run_dir, ctx.mesh, ctx.base, {"pitch": self.pitch, "case": self.case.name,
+                                                                        "workdir": self.workdir}) or {})
+        return self.evaluator_state
 
     # -- x -> blade parameters ------------------------------------------------------------
     def params_of(self, x) -> dict:
@@ -305,7 +319,8 @@ class CascadeProblem(ElementwiseProblem):
         name = "x-" + array_digest(np.asarray(rec["x"]), algorithm="sha1")[:16]
         return {"pitch": self.pitch, "case": self.case.name, "mode": self.case.mode,
                 "min_quality": self.case.min_quality, "quality": dict(rec["quality"]), "x": list(rec["x"]),
-                "params": dict(rec["params"]), "workdir": self.workdir, "name": name}
+                "params": dict(rec["params"]), "workdir": self.workdir, "name": name,
+                "prepared": self.evaluator_state}
 
     def _collect(self, evaluation) -> tuple[list, list]:
         try:

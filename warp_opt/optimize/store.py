@@ -116,16 +116,18 @@ class ResultStore:
         path = Path(path)
         header = (["generation", "index", *variables, *objectives, *(f"G_{c}" for c in constraints),
                    "status", "valid", "reason", "quality_min", "quality_mean", "inverted",
-                   "t_geometry", "t_morph", "t_evaluation"])
+                   "t_geometry", "t_morph", "t_evaluation", "iterations", "warm_start", "outlet_angle_deg"])
         with atomic_write(str(path)) as tmp, open(tmp, "w", newline="") as f:
             w = csv.writer(f)
             w.writerow(header)
             for r in self.records():
                 q, t = r.get("quality") or {}, r.get("seconds") or {}
+                e = (r.get("info") or {}).get("evaluator") or {}     # a flow solver's own bookkeeping
                 w.writerow([r["generation"], r["index"], *map(repr, r["x"]), *map(repr, r["F"]),
                             *map(repr, r["G"]), r["status"], int(r["valid"]), r["reason"], q.get("min", ""),
                             q.get("mean", ""), r.get("inverted", ""), t.get("geometry", ""), t.get("morph", ""),
-                            t.get("evaluation", "")])
+                            t.get("evaluation", ""), e.get("iterations", ""),
+                            "" if "warm_start" not in e else int(bool(e["warm_start"])), e.get("outlet_angle_deg", "")])
         return path
 
 

@@ -171,7 +171,8 @@ class OpenFOAMEvaluator:
     def evaluate(self, mesh, geometry=None, context: dict | None = None) -> Evaluation:
         """Solve the design (warm from the base fields when prepared), score it."""
         context = context or {}
-        base = context.get("openfoam_base") or self.base_dir
+        # the run's prepare() result reaches every design (and every worker) through the context
+        base = (context.get("prepared") or {}).get("base_fields") or self.base_dir
         result = self.solve(mesh, geometry, context, base_dir=Path(base) if base and self.warm_start else None)
         objectives = {k: float(OBJECTIVES[k][1](result)) for k in self.objective_names}
         bad = [k for k, v in objectives.items() if not math.isfinite(v)]
