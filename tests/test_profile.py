@@ -308,3 +308,17 @@ def test_too_few_contour_points_for_a_fine_profile_is_a_geometry_error_or_valid(
             assert "more points" in str(e)
         else:
             assert is_simple(g.contour)
+
+
+@pytest.mark.parametrize("start, reverse", [(0, False), (0, True), (57, False), (123, True)])
+def test_a_ring_without_its_closing_point_keeps_its_edges(tmp_path, start, reverse):
+    """A file that does not repeat its first point, starting anywhere (at the round LE too,
+    whose last segment then runs across the chord), is a closed ring, not a blunt TE."""
+    b = blade_contour(BladeParams(inlet_metal_angle=62.0, outlet_metal_angle=30.0, stagger=50.0,
+                                  max_thickness=0.12, le_radius=0.015, te_thickness=0.02, chord=0.05), 300)
+    ring = np.roll(b.contour, -start, axis=0)
+    p = load_profile(write_selig(tmp_path / "ring.dat", ring[::-1] if reverse else ring))
+    assert not p.blunt
+    assert np.hypot(*(p.le - b.le)) < 0.02 * 0.05          # the family's LE is the camber-line start
+    assert np.hypot(*(p.te - b.te)) < 0.01 * 0.05           # and its TE the camber-line end
+    assert profile_geometry(p, 200).params.stagger == pytest.approx(50.0, abs=1.0)

@@ -28,7 +28,7 @@ contour is made counter-clockwise).  A closing point that repeats the first is
 dropped.  A file whose ends do not meet is closed by the straight segment
 between them: it is the base of a blunt trailing edge when the ends are at
 most :data:`BLUNT_TE_MAX` of the profile's length apart, across the chord, at
-its far end from the leading edge; otherwise it must be no longer than twice
+its far end from the leading edge, meeting the sides at corners; otherwise it must be no longer than twice
 the file's longest segment (a ring that does not repeat its first point), or
 the file is an open curve and rejected.  Anything else is rejected with an :class:`~warp_opt.errors.InputError`
 of one line naming the file (and, for a parse error, the line): an empty file,
@@ -430,7 +430,12 @@ def load_profile(path, *, scale: float = 1.0, translate=(0.0, 0.0), rotate: floa
         chord_vector = mid - pts[int(np.argmax(dist))]
         across = abs(gap_vector @ chord_vector) < 0.7 * gap * np.hypot(*chord_vector)
         longest = float(np.hypot(*np.diff(pts, axis=0).T).max())
-        if gap <= BLUNT_TE_MAX * size and dist.max() >= 0.9 * size and across:
+        # a base meets the sides at corners; a ring that does not repeat its first point turns
+        # at its ends as it does at their neighbours (a file starting at a round LE is no blunt TE)
+        turn = _turning(pts)
+        corners = all(turn[k] > np.radians(45.0) and turn[k] > 2.0 * turn[inner]
+                      for k, inner in ((0, 1), (len(pts) - 1, len(pts) - 2)))
+        if gap <= BLUNT_TE_MAX * size and dist.max() >= 0.9 * size and across and corners:
             blunt = True       # both ends at the trailing edge: the base closes it
         elif gap > 2.0 * longest:
             # a ring that does not repeat its first point has a closing segment like the others
