@@ -59,6 +59,18 @@ def write_tecplot(path, pts, zones=1, z=True):
     return path
 
 
+def write_tecplot_segments(path, pts):
+    """A FELINESEG zone: the ring's nodes in a shuffled order, its segments giving the curve."""
+    ring = pts[:-1]
+    perm = np.random.default_rng(0).permutation(len(ring))
+    where = np.argsort(perm)                       # node number (0-based) of ring point k
+    body = f'VARIABLES = "x" "y"\nZONE T="blade", N={len(ring)}, E={len(ring)}, DATAPACKING=POINT, ZONETYPE=FELINESEG\n'
+    body += "".join(f"{x:.17g} {y:.17g}\n" for x, y in ring[perm])
+    body += "".join(f"{where[k] + 1} {where[(k + 1) % len(ring)] + 1}\n" for k in range(len(ring)))
+    path.write_text(body)
+    return path
+
+
 def write_csv(path, pts, header=True):
     body = ("id,x,y\n" if header else "") + "".join(f"{k},{x:.17g},{y:.17g}\n" for k, (x, y) in enumerate(pts))
     if not header:   # no header: x and y are the first two columns
@@ -78,6 +90,7 @@ WRITERS = {
     "tecplot": write_tecplot,
     "tecplot_two_zones": lambda p, pts: write_tecplot(p, pts, zones=2),
     "tecplot_xy": lambda p, pts: write_tecplot(p, pts, z=False),
+    "tecplot_segments": write_tecplot_segments,
     "csv_header": write_csv,
     "csv": lambda p, pts: write_csv(p, pts, header=False),
     "columns": write_columns,
@@ -99,8 +112,8 @@ def test_every_format_reads_the_same_profile(tmp_path, reference, fmt):
     ref, ref_geometry = reference
     path = WRITERS[fmt](tmp_path / f"blade.{fmt}", naca_points())
     p = load_profile(path)
-    assert p.format == {"tecplot_two_zones": "tecplot", "tecplot_xy": "tecplot", "csv_header": "columns",
-                        "csv": "columns"}.get(fmt, fmt)
+    assert p.format == {"tecplot_two_zones": "tecplot", "tecplot_xy": "tecplot", "tecplot_segments": "tecplot",
+                        "csv_header": "columns", "csv": "columns"}.get(fmt, fmt)
     assert not p.blunt
     np.testing.assert_allclose(p.le, ref.le, atol=1e-15)
     np.testing.assert_allclose(p.te, ref.te, atol=1e-15)

@@ -18,7 +18,9 @@ Formats (``format="auto"`` tells them apart)
 * **Tecplot ASCII**: ``TITLE`` / ``VARIABLES = "x" "y" ["z"]`` / ``ZONE ...
   F=POINT`` (or ``DATAPACKING=POINT``) headers, one point per line; the x and y
   columns are found by name, a z column must be constant (a planar section).
-  Several zones (one per surface) are joined end to end.
+  Several zones (one per surface) are joined end to end.  A line-segment zone
+  (``ZONETYPE=FELINESEG``, ``N`` nodes, ``E`` segments) is ordered along its
+  segments.
 * **Columns**: whitespace-, comma- or semicolon-separated numbers, with or
   without a header line; a header naming ``x`` and ``y`` picks those columns,
   otherwise the first two are x and y.
@@ -183,17 +185,25 @@ def _column_of(names, axis: str):
 def _read_tecplot(path, lines):
     names = None
     pieces, numbers = [], []
-    current, current_lines, declared = None, None, None
+    zone = None              # the zone being read: its attributes, points and connectivity
     in_variables = False
 
     def close():
-        if current is not None and current:
-            if declared is not None and declared != len(current):
-                raise _fail(path, f"the zone declares I={declared} points but has {len(current)}", zone_line)
-            pieces.append(np.array(current, float))
-            numbers.append(np.array(current_lines, int))
+        if zone is None or not zone["points"]:
+            return
+        pts, at = np.array(zone["points"], float), np.array(zone["lines"], int)
+        if zone["fe"]:
+            order = _line_segments_order(path, zone, pts.shape[0])
+            pts, at = pts[order], at[order]
+        elif zone["I"] is not None and zone["I"] != len(pts):
+            raise _fail(path, f"the zone declares I={zone['I']} points but has {len(pts)}", zone["line"])
+        pieces.append(pts)
+        numbers.append(at)
 
-    zone_line = None
+    def new_zone(line):
+        return {"line": line, "I": None, "N": None, "E": None, "fe": False, "points": [], "lines": [],
+                "elements": []}
+
     for k, s in lines:
         head = s.split("=")[0].split()[0].upper() if s.split() else ""
         if in_variables and s[0] in "\"'":       # the variable names continued on this line
@@ -208,25 +218,29 @@ def _read_tecplot(path, lines):
                 in_variables = True
             elif head.startswith("ZONE"):
                 close()
-                current, current_lines, zone_line = [], [], k
-                declared = _zone_attributes(path, s, k)
+                zone = new_zone(k)
+                _zone_attributes(path, s, k, zone)
             continue
         row = _numbers(s)
         if row is None:
-            if current is not None and not current and "=" in s:
-                got = _zone_attributes(path, s, k)   # a zone header continued on the next line
-                declared = got if got is not None else declared
+            if zone is not None and not zone["points"] and "=" in s:
+                _zone_attributes(path, s, k, zone)    # a zone header continued on the next line
                 continue
             raise _fail(path, f"expected numbers, got {s[:40]!r}", k)
-        if current is None:      # data before any ZONE: one implicit zone
-            current, current_lines, zone_line = [], [], k
+        if zone is None:         # data before any ZONE: one implicit zone
+            zone = new_zone(k)
+        if zone["fe"] and len(zone["points"]) == zone["N"]:    # the connectivity after the nodes
+            if len(row) != 2 or not all(v == int(v) and 1 <= v <= zone["N"] for v in row):
+                raise _fail(path, f"expected a line segment (two node numbers 1..{zone['N']}), got {s[:40]!r}", k)
+            zone["elements"].append((int(row[0]) - 1, int(row[1]) - 1))
+            continue
         if names is not None and len(row) != len(names):
             raise _fail(path, f"expected {len(names)} values ({' '.join(names)}), got {len(row)}", k)
         if len(row) < 2:
             raise _fail(path, f"expected at least 2 values (x y), got {len(row)}", k)
         _finite_row(path, row, k)
-        current.append(row)
-        current_lines.append(k)
+        zone["points"].append(row)
+        zone["lines"].append(k)
     close()
     if not pieces:
         raise _fail(path, "no points in the Tecplot file")
@@ -246,22 +260,56 @@ def _read_tecplot(path, lines):
     return [p[:, [ix, iy]] for p in pieces], numbers
 
 
-def _zone_attributes(path, text: str, line: int):
-    """The declared point count I (or None); rejects zones that are not F=POINT."""
+def _line_segments_order(path, zone, n: int) -> np.ndarray:
+    """The node order of a FELINESEG zone: its segments walked as one chain or loop."""
+    if len(zone["elements"]) != zone["E"]:
+        raise _fail(path, f"the zone declares E={zone['E']} segments but has {len(zone['elements'])}", zone["line"])
+    neighbours = [[] for _ in range(n)]
+    for a, b in zone["elements"]:
+        neighbours[a].append(b)
+        neighbours[b].append(a)
+    degree = np.array([len(v) for v in neighbours])
+    if degree.max() > 2 or degree.min() < 1:
+        raise _fail(path, "the zone's line segments do not form one curve (a node on more than two segments, "
+                          "or on none)", zone["line"])
+    ends = np.flatnonzero(degree == 1)
+    order, previous = [int(ends[0]) if ends.size else 0], -1
+    while len(order) < n:
+        nxt = [v for v in neighbours[order[-1]] if v != previous]
+        if not nxt or nxt[0] == order[0]:
+            break
+        previous = order[-1]
+        order.append(nxt[0])
+    if len(order) != n:
+        raise _fail(path, "the zone's line segments form more than one curve", zone["line"])
+    if not ends.size:
+        order.append(order[0])     # a loop: its first node closes it
+    return np.array(order)
+
+
+def _zone_attributes(path, text: str, line: int, zone: dict) -> None:
+    """Read a zone header's attributes into `zone`; only point-ordered data, ordered or line-segment."""
     attrs = {m.group(1).upper(): m.group(2).strip("\"'").upper()
              for m in re.finditer(r"(\w+)\s*=\s*(\"[^\"]*\"|'[^']*'|[^,\s]+)", text)}
     packing = attrs.get("F", attrs.get("DATAPACKING", "POINT"))
-    if packing not in ("POINT",):
+    if packing not in ("POINT", "FEPOINT"):
         raise _fail(path, f"only point-ordered zones (F=POINT or DATAPACKING=POINT) are read, got {packing}",
                     line)
-    if attrs.get("ZONETYPE", "ORDERED") != "ORDERED":
-        raise _fail(path, f"only ordered zones are read, got ZONETYPE={attrs['ZONETYPE']}", line)
-    if "I" in attrs:
-        try:
-            return int(attrs["I"])
-        except ValueError:
-            raise _fail(path, f"I={attrs['I']} is not a point count", line) from None
-    return None
+    kind = attrs.get("ZONETYPE", attrs.get("ET", "ORDERED") if packing == "FEPOINT" else "ORDERED")
+    if kind in ("FELINESEG", "LINESEG", "LINE") or packing == "FEPOINT":
+        if kind not in ("FELINESEG", "LINESEG", "LINE"):
+            raise _fail(path, f"only ordered or line-segment zones are read, got {kind}", line)
+        zone["fe"] = True
+    elif kind != "ORDERED":
+        raise _fail(path, f"only ordered or line-segment zones are read, got ZONETYPE={kind}", line)
+    for key, name in (("I", "I"), ("N", "N"), ("E", "E"), ("NODES", "N"), ("ELEMENTS", "E")):
+        if key in attrs:
+            try:
+                zone[name] = int(attrs[key])
+            except ValueError:
+                raise _fail(path, f"{key}={attrs[key]} is not a count", line) from None
+    if zone["fe"] and (zone["N"] is None or zone["E"] is None):
+        raise _fail(path, "a line-segment zone needs N (nodes) and E (segments)", line)
 
 
 def _read_columns(path, lines):
