@@ -105,7 +105,7 @@ def test_variables_and_names(problem):
     ("variables = { le_radius = [0.01, 0.02], le_radius_ratio = [0.1, 0.2] }", ["not both"]),
     ("variables = { le_radius_ratio = [0.1, 0.7] }", ["allowed range"]),
     ('flavour = "sweet"', ["unknown key", "flavour"]),
-    ('algorithm = "cmaes"', ["algorithm", "known: nsga2, ga"]),
+    ('algorithm = "pso"', ["algorithm", "known: nsga2, nsga3, unsga3, moead, ga, de, cmaes"]),
     ("min_gap = 0.7", ["min_gap"]),
     ("pop_size = 0", ["pop_size"]),
 ])

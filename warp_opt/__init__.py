@@ -23,13 +23,14 @@ from warp_opt.mesh import (
                            treatment_for_mode,
 )
 from warp_opt.morph import Morpher, MorphOptions, MorphResult
+from warp_opt.optimize.callback import RunStore
 from warp_opt.optimize.loop import OptimizationResult, run_optimization
 from warp_opt.optimize.problem import CascadeProblem
 from warp_opt.version import __version__
 
 __all__ = [
     "BoundaryGroup", "BoundaryMotion", "CascadeProblem", "Displace", "GeometryError", "InputError", "Mesh",
-    "MorphError", "MorphOptions", "MorphResult", "Morpher", "OptimizationResult", "PeriodicPair", "Rotate",
+    "MorphError", "MorphOptions", "MorphResult", "Morpher", "OptimizationResult", "PeriodicPair", "Rotate", "RunStore",
     "TangledMeshError", "Topology", "Translate", "Treatment", "WarpOptError", "__version__", "read_mesh",
     "run_optimization", "treatment_for_mode", "write_mesh",
 ]

@@ -1,8 +1,10 @@
 """The ``warp-opt`` command line: one module per subcommand, ``main(argv=None) -> int``.
 
-Exit status: 0 success, 1 the morph (or design) could not reach a valid mesh,
-2 bad input (one line on stderr, no traceback, no output file left behind),
-3 an internal error, 130 interrupted.  Nothing imports this package: it is the top layer.
+Exit status: 0 success, 1 the morph (or design) could not reach a valid mesh (or a sweep
+met an invalid mesh), 2 bad input (one line on stderr, no traceback, no output file left
+behind), 3 an internal error, out of memory included (one line naming the file that holds
+the traceback: the run's run.log, or a file in the temporary directory), 130 interrupted.
+Nothing imports this package: it is the top layer.
 """
 from __future__ import annotations
 
@@ -12,6 +14,7 @@ import sys
 
 from warp_opt.cli import bench, case, evaluate, morph, optimize
 from warp_opt.cli.common import Parser
+from warp_opt.cli.logs import traceback_file
 from warp_opt.errors import WarpOptError
 from warp_opt.version import __version__
 
@@ -30,6 +33,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv=None) -> int:
+    """Run one command; the exit status (module docstring, docs/user_guide.md per command)."""
     parser = build_parser()
     try:
         args = parser.parse_args(argv)
@@ -43,14 +47,16 @@ def main(argv=None) -> int:
     except KeyboardInterrupt:
         print("warp-opt: interrupted", file=sys.stderr)
         return 130
-    except MemoryError:
-        print("warp-opt: error: out of memory", file=sys.stderr)
-        return 2
-    except Exception as e:  # a bug: still one line, the traceback on request
+    except MemoryError:              # not the input's fault: an internal error, with where its traceback is
+        print(f"warp-opt: internal error: out of memory (the traceback is in {traceback_file(args)})",
+              file=sys.stderr)
+        return 3
+    except Exception as e:  # a bug: one line, the traceback in the run's log (or a file of its own)
         if os.environ.get("WARP_OPT_DEBUG"):
             raise
-        print(f"warp-opt: internal error: {type(e).__name__}: {e} (set WARP_OPT_DEBUG=1 for the traceback)",
-              file=sys.stderr)
+        message = (str(e).strip().splitlines() or [""])[0]
+        print(f"warp-opt: internal error: {type(e).__name__}: {message} (the traceback is in "
+              f"{traceback_file(args)}; WARP_OPT_DEBUG=1 prints it here)", file=sys.stderr)
         return 3
 
 

@@ -8,14 +8,19 @@ from __future__ import annotations
 
 import argparse
 import json
+import logging
+import sys
 import time
 from pathlib import Path
 
 import numpy as np
 
 from warp_opt import plotting
+from warp_opt.cli.logs import add_flags as add_log_flags
 from warp_opt.errors import InputError
 from warp_opt.util.atomic import atomic_write_text
+
+logger = logging.getLogger(__name__)
 
 
 def _positive_int(text: str) -> int:
@@ -26,6 +31,15 @@ def _positive_int(text: str) -> int:
     if v < 1:
         raise argparse.ArgumentTypeError(f"must be at least 1, got {v}")
     return v
+
+
+def _termination(text: str) -> str:
+    from warp_opt.optimize.algorithms import parse_termination
+    try:
+        parse_termination(text)
+    except InputError as e:
+        raise argparse.ArgumentTypeError(str(e)) from None
+    return text
 
 
 def _int(text: str) -> int:
@@ -70,26 +84,62 @@ def _write_design(problem, x, folder: Path, stem: str, figure: bool = False) -> 
 
 # -- optimize ----------------------------------------------------------------------------------
 def cmd_optimize(args) -> int:
+    from warp_opt.cli.logs import console_logging
+
+    with console_logging(args) as console:
+        return _optimize(args, console)
+
+
+def _dashboard(runner, console) -> None:
+    """The Dask dashboard's address on stderr (logged at INFO, which a terminal does not show)."""
+    link = getattr(getattr(runner, "client", None), "dashboard_link", None)
+    if link and console.level > logging.INFO and console.level < logging.ERROR:
+        print(f"Dask dashboard: {link}", file=sys.stderr)
+
+
+def _optimize(args, console) -> int:
     from warp_opt.cases import load_case
+    from warp_opt.optimize.callback import attach_run_log, detach_run_log
     from warp_opt.optimize.loop import run_optimization
     from warp_opt.optimize.parallel import make_runner
     from warp_opt.optimize.problem import CascadeProblem
     from warp_opt.optimize.progress import Progress
-    from warp_opt.optimize.store import ResultStore
 
     t0 = time.perf_counter()
     case = load_case(args.case)
     if args.resume and args.out and Path(args.out).resolve() != Path(args.resume).resolve():
         raise InputError("--resume DIR continues the run in DIR: do not give another --out")
     directory = Path(args.resume or args.out or _default_dir(case, "optimize"))
+    args.run_dir = directory               # an internal error's traceback goes to its run.log
     with make_runner(args.workers, args.scheduler) as runner:
-        problem = CascadeProblem(case, runner=runner, workdir=directory / "work")
+        _dashboard(runner, console)
+        problem = CascadeProblem(case, elementwise_runner=runner, workdir=directory / "work")
         problem.prepare()
-        with Progress(f"optimize {case.name}", not args.json) as bar:
-            result = run_optimization(problem, directory, algorithm=args.algorithm, pop_size=args.pop,
-                                      generations=args.gen, seed=args.seed, resume=bool(args.resume),
-                                      progress=bar)
+        with Progress(f"optimize {case.name}", not (args.json or args.quiet)) as bar:
+            console.bar = bar
+            try:
+                result = run_optimization(problem, directory, algorithm=args.algorithm, pop_size=args.pop,
+                                          generations=args.gen, seed=args.seed, termination=args.termination,
+                                          resume=bool(args.resume), progress=bar)
+            except KeyboardInterrupt:
+                if (directory / "run.json").is_file():
+                    logger.warning("interrupted: continue with warp-opt optimize %s --resume %s", args.case,
+                                   directory)
+                raise
+            finally:
+                console.bar = None
         workers = runner.workers
+    run_log = attach_run_log(directory)
+    try:
+        return _report(args, case, problem, result, directory, workers, t0)
+    finally:
+        detach_run_log(run_log)
+
+
+def _report(args, case, problem, result, directory: Path, workers: int, t0: float) -> int:
+    """The run directory's human-facing outputs and the report on stdout."""
+    from warp_opt.optimize.store import ResultStore
+
     with ResultStore(directory) as store:
         csv_path = store.export_csv(directory / "evaluations.csv", problem.variable_names,
                                     problem.objective_names, problem.constraint_names)
@@ -100,6 +150,7 @@ def cmd_optimize(args) -> int:
         if problem.spec.best and n else []
     best = [_write_design(problem, result.X[i], directory / "best", f"design_{k:02d}") for k, i in enumerate(picks)]
     reproduced = all(np.array_equal(b["record"]["F"], result.F[i]) for b, i in zip(best, picks))
+    logger.info("wrote %s, %d best design(s) in %s", csv_path.name, len(best), directory / "best")
     figures = []
     if problem.n_obj >= 2:
         figures.append(plotting.optimization_front(records, result, problem.objective_names, directory / "front.png"))
@@ -138,20 +189,32 @@ def _add_optimize(sub):
     p = sub.add_parser("optimize", help="evolutionary shape optimisation of a case (pymoo), crash-safe")
     p.add_argument("case", help="case file with [optimization] and [evaluator], e.g. cases/compressor_cascade.toml")
     p.add_argument("--algorithm", choices=ALGORITHMS, default=None,
-                   help="nsga2 (several objectives) or ga (one objective); default from the case")
+                   help="pymoo's algorithm: nsga2, nsga3, unsga3 or moead (several objectives), ga, de or "
+                        "cmaes (one); default from the case, options from its [optimization.options]")
     p.add_argument("--pop", type=_positive_int, default=None, metavar="N", help="population size")
     p.add_argument("--gen", type=_positive_int, default=None, metavar="N", help="number of generations")
+    p.add_argument("--termination", type=_termination, default=None, metavar="SPEC",
+                   help="n_gen:N, n_eval:N, time:SECONDS or default (pymoo's); default: --gen generations")
     p.add_argument("--seed", type=_int, default=None, metavar="S", help="random seed")
     _add_parallel(p)
     p.add_argument("--out", metavar="DIR", help="run directory (default runs/<case>-optimize-<time>)")
     p.add_argument("--resume", metavar="DIR", help="continue the run in DIR (killed or finished)")
     p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
+    add_log_flags(p)
     p.set_defaults(func=cmd_optimize)
 
 
 # -- sweep -------------------------------------------------------------------------------------
 def cmd_sweep(args) -> int:
+    from warp_opt.cli.logs import console_logging
+
+    with console_logging(args) as console:
+        return _sweep(args, console)
+
+
+def _sweep(args, console) -> int:
     from warp_opt.cases import load_case
+    from warp_opt.optimize.callback import attach_run_log, detach_run_log
     from warp_opt.optimize.parallel import make_runner
     from warp_opt.optimize.problem import CascadeProblem
     from warp_opt.optimize.progress import Progress
@@ -164,17 +227,30 @@ def cmd_sweep(args) -> int:
     directory = Path(args.out or _default_dir(case, "sweep"))
     if read_run(directory) is not None:
         raise InputError(f"{directory} already holds a run: choose another --out")
+    args.run_dir = directory
     with make_runner(args.workers, args.scheduler) as runner:
-        problem = CascadeProblem(case, runner=runner, workdir=directory / "work")
+        _dashboard(runner, console)
+        problem = CascadeProblem(case, elementwise_runner=runner, workdir=directory / "work")
         problem.prepare()
         directory.mkdir(parents=True, exist_ok=True)
         write_run(directory, {"kind": "sweep", "version": __version__, "case_path": str(case.path),
                               "case_text": case.text, "samples": args.samples, "seed": args.seed})
         problem.prepare_evaluator(directory)
-        with ResultStore(directory) as store, Progress(f"sweep {case.name}", not args.json) as bar:
-            result = run_sweep(problem, args.samples, args.seed, store, bar)
-            csv_path = store.export_csv(directory / "evaluations.csv", problem.variable_names,
-                                        problem.objective_names, problem.constraint_names)
+        run_log = attach_run_log(directory)
+        try:
+            logger.info("sweep of %s: %d samples, seed %d", case.name, args.samples, args.seed)
+            with ResultStore(directory) as store, Progress(f"sweep {case.name}", not (args.json or args.quiet)) as bar:
+                console.bar = bar
+                try:
+                    result = run_sweep(problem, args.samples, args.seed, store, bar)
+                finally:
+                    console.bar = None
+                csv_path = store.export_csv(directory / "evaluations.csv", problem.variable_names,
+                                            problem.objective_names, problem.constraint_names)
+            logger.info("%d samples: %d valid meshes, %d invalid, %d failed", result.summary["samples"],
+                        result.summary["valid_meshes"], result.summary["invalid_meshes"], result.summary["failed"])
+        finally:
+            detach_run_log(run_log)
         workers = runner.workers
     worst = [dict(sample=int(i), **{k: v for k, v in _write_design(
         problem, result.X[i], directory / "worst", f"sample_{i:04d}", figure=True).items()
@@ -212,6 +288,7 @@ def _add_sweep(sub):
     _add_parallel(p)
     p.add_argument("--out", metavar="DIR", help="output directory (default runs/<case>-sweep-<time>)")
     p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
+    add_log_flags(p)
     p.set_defaults(func=cmd_sweep)
 
 

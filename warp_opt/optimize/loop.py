@@ -1,8 +1,11 @@
-"""The optimisation loop: pymoo driven with ask/tell, every evaluation stored in SQLite as it
-completes and the algorithm checkpointed after each generation, so that a killed run resumes
-bit for bit; docs/optimization.md describes the run directory and the resume guarantee."""
+"""The optimisation loop: a pymoo algorithm (by name, :mod:`warp_opt.optimize.algorithms`) run
+one generation at a time, every evaluation stored in SQLite as it completes (through
+:class:`~warp_opt.optimize.callback.RunStore`, whatever the runner) and the algorithm
+checkpointed after each generation, so that a killed run resumes bit for bit;
+docs/optimization.md describes the run directory and the resume guarantee."""
 from __future__ import annotations
 
+import logging
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -10,10 +13,10 @@ from pathlib import Path
 import numpy as np
 
 from warp_opt.errors import InputError
+from warp_opt.optimize.algorithms import ALGORITHMS, build_algorithm, parse_termination, pymoo_termination
+from warp_opt.optimize.callback import RunStore, objectives_of
 from warp_opt.optimize.problem import CascadeProblem
-from warp_opt.optimize.spec import ALGORITHMS
 from warp_opt.optimize.store import (
-    ResultStore,
     check_point_state,
     load_checkpoint,
     read_run,
@@ -22,6 +25,8 @@ from warp_opt.optimize.store import (
 )
 from warp_opt.util.hashing import text_digest
 from warp_opt.version import __version__
+
+logger = logging.getLogger(__name__)
 
 
 @dataclass
@@ -38,17 +43,15 @@ class OptimizationResult:
     seconds: float
     directory: Path
     history: list = field(default_factory=list)
+    pymoo: object = None             # pymoo's Result of the algorithm (opt, pop, algorithm, ...)
 
 
 def make_algorithm(name: str, pop_size: int):
-    """pymoo NSGA-II (several objectives) or GA (one objective) with pymoo's default operators."""
-    if name == "nsga2":
-        from pymoo.algorithms.moo.nsga2 import NSGA2
-        return NSGA2(pop_size=pop_size)
-    if name == "ga":
-        from pymoo.algorithms.soo.nonconvex.ga import GA
-        return GA(pop_size=pop_size)
-    raise InputError(f"unknown algorithm '{name}' (known: {', '.join(ALGORITHMS)})")
+    """pymoo's algorithm ``name`` with its defaults (see :func:`~warp_opt.optimize.algorithms.build_algorithm`
+    for the options and the problem wrapper MOEA/D and CMA-ES need)."""
+    if name not in ALGORITHMS:
+        raise InputError(f"unknown algorithm '{name}' (known: {', '.join(ALGORITHMS)})")
+    return build_algorithm(name, pop_size, 1 if ALGORITHMS[name][0] == "single" else 2)[0]
 
 
 def run_description(problem: CascadeProblem, settings: dict) -> dict:
@@ -79,30 +82,40 @@ def check_resumable(stored: dict, current: dict, directory) -> None:
 
 def run_optimization(problem: CascadeProblem, directory, *, algorithm: str | None = None,
                      pop_size: int | None = None, generations: int | None = None, seed: int | None = None,
-                     resume: bool = False, progress=None) -> OptimizationResult:
+                     termination: str | None = None, resume: bool = False, progress=None) -> OptimizationResult:
     """Run (or continue, ``resume=True``) an optimisation in ``directory``.
 
-    The problem's runner evaluates each generation (see :mod:`warp_opt.parallel`); every
-    completed evaluation goes to ``directory/evaluations.sqlite`` at once; after each
-    generation's tell the algorithm (population and random generator) is checkpointed.
-    A resume loads the checkpoint, asks for the interrupted generation again (the same
-    designs: the generator state is the checkpoint's), replays its stored evaluations and
-    computes only the missing ones; the evaluation is deterministic, so the run ends bit
-    for bit as an uninterrupted one.  progress : callable(fraction, note) or None.
+    algorithm : a name of :data:`~warp_opt.optimize.algorithms.ALGORITHMS`; its options come
+        from the case's ``[optimization.options]``.
+    termination : ``"n_gen:N"``, ``"n_eval:N"``, ``"time:SECONDS"`` or ``"default"``; None:
+        the case's ``termination``, else ``generations`` generations.
+    progress : callable(fraction, note) or None.
+
+    Every evaluation goes to ``directory/evaluations.sqlite`` as it completes, whatever the
+    problem's runner (pymoo's looped or Dask runner, or warp-opt's); one line per
+    generation goes to the log and ``directory/run.log``; after each generation the
+    algorithm (population and random generator) is checkpointed.  A resume loads the
+    checkpoint, asks for the interrupted generation again (the same designs: the generator
+    state is the checkpoint's), replays its stored evaluations and computes only the
+    missing ones; the evaluation is deterministic, so the run ends bit for bit as an
+    uninterrupted one (with a ``time:`` termination the number of generations depends on
+    the machine).  Explicit arguments win, then (resuming) the run's own settings, then the
+    case's.
     """
     t0 = time.perf_counter()
     directory = Path(directory)
     stored = read_run(directory)
-    # explicit arguments, else (resuming) the run's own settings, else the case's
-    given = {"algorithm": algorithm, "pop_size": pop_size, "generations": generations, "seed": seed}
+    given = {"algorithm": algorithm, "pop_size": pop_size, "generations": generations, "seed": seed,
+             "termination": termination}
     spec = problem.spec
     fallback = (stored or {}).get("settings", {}) if resume else {}
     defaults = {"algorithm": spec.algorithm, "pop_size": spec.pop_size, "generations": spec.generations,
-                "seed": spec.seed}
+                "seed": spec.seed, "termination": spec.termination}
     settings = {k: v if v is not None else fallback.get(k, defaults[k]) for k, v in given.items()}
-    if settings["algorithm"] == "ga" and problem.n_obj != 1:
-        raise InputError(f"ga is single-objective and the case has {problem.n_obj} objectives "
-                         f"({', '.join(problem.objective_names)}): use nsga2 or list one objective")
+    term = parse_termination(settings["termination"]) if settings["termination"] is not None \
+        else ("n_gen", settings["generations"])
+    algo, wrap = build_algorithm(settings["algorithm"], settings["pop_size"], problem.n_obj, spec.options,
+                                 penalty=spec.penalty)
     if problem.expected_digest is None:
         problem.prepare()
     current = run_description(problem, settings)
@@ -117,51 +130,57 @@ def run_optimization(problem: CascadeProblem, directory, *, algorithm: str | Non
         directory.mkdir(parents=True, exist_ok=True)
         write_run(directory, current)
     problem.prepare_evaluator(directory)     # once per run, before any design (the warm start's base solve)
+    solved = wrap(problem) if wrap is not None else problem
+    store = RunStore(directory, resume=resume, progress=progress, close_at_end=False)
     state = load_checkpoint(directory) if resume else None
     if state is not None:
-        algo, done = state["algorithm"], int(state["generation"])
+        algo = state["algorithm"]
         check_point_state(state, algo)
+        algo.problem, algo.callback = solved, store
     else:
-        algo = make_algorithm(settings["algorithm"], settings["pop_size"])
-        algo.setup(problem, termination=("n_gen", settings["generations"]), seed=settings["seed"], verbose=False)
-        done = 0
-    algo.problem = problem
-    runner = problem.elementwise_runner
-    total = settings["pop_size"] * settings["generations"]
-    computed = [0]
-    with ResultStore(directory) as store:
-        finished = [store.count()]
-
-        def on_result(generation, index, x, out, replayed):
-            if not replayed:
-                store.add(generation, index, out["record"])
-                computed[0] += 1
-            finished[0] += 0 if replayed else 1
-            if progress is not None:
-                progress(min(finished[0] / total, 1.0), f"generation {generation}")
-
-        history = []
-        while algo.has_next():
-            generation = done + 1
-            pop = algo.ask()
-            if hasattr(runner, "begin"):
-                runner.begin(generation, store.generation(generation), on_result)
-            algo.evaluator.eval(problem, pop, algorithm=algo)
-            algo.tell(infills=pop)
-            done = generation
-            keep, algo.problem = algo.problem, None     # the problem holds the runner (a Dask client)
-            try:
-                save_checkpoint(directory, {"algorithm": algo, "generation": done,
-                                            "random_state": algo.random_state.bit_generator.state,
-                                            "case_digest": text_digest(problem.case.text)})
-            finally:
-                algo.problem = keep
-            history.append(done)
-        evaluations = store.count()
-    opt = algo.opt
-    F, X, G = (np.atleast_2d(np.asarray(opt.get(k), dtype=float)) for k in ("F", "X", "G"))
-    feasible = bool(np.any(opt.get("FEAS")))
+        kwargs = {} if term[0] == "default" else {"termination": pymoo_termination(*term)}
+        algo.setup(solved, seed=settings["seed"], verbose=False, callback=store, **kwargs)
+    store.attach(problem, algo)
+    logger.info("%s on %s: %s, population %d, seed %d, termination %s", "resuming" if resume else "starting",
+                problem.case.name, settings["algorithm"], settings["pop_size"], settings["seed"],
+                f"{term[0]}:{term[1]}" if term[1] is not None else term[0])
+    problem.run_store = store              # the problem's runner stores (MOEA/D's wrapper bypasses evaluate)
+    history = []
+    try:
+        try:
+            while algo.has_next():
+                algo.next()
+                done = algo.n_iter - 1
+                history.append(done)
+                keep = algo.problem, algo.callback
+                algo.problem, algo.callback = None, None   # the problem holds the runner (a Dask client)
+                try:
+                    save_checkpoint(directory, {"algorithm": algo, "generation": done,
+                                                "random_state": algo.random_state.bit_generator.state,
+                                                "case_digest": text_digest(problem.case.text)})
+                finally:
+                    algo.problem, algo.callback = keep
+        except KeyboardInterrupt:
+            logger.warning("interrupted with %d evaluations stored; a resume continues from generation %d",
+                           store.store.count(), algo.n_iter or 1)
+            raise
+        evaluations = store.store.count()
+        opt = algo.opt
+        F, X = objectives_of(opt), np.atleast_2d(np.asarray(opt.get("X"), dtype=float))
+        raw_G = opt.get("__G__")
+        if raw_G is None or any(v is None for v in np.atleast_1d(raw_G)):
+            raw_G = opt.get("G")
+        G = np.atleast_2d(np.asarray(raw_G, dtype=float))
+        feasible = bool(np.any(np.all(G <= 0.0, axis=1)))
+        logger.info("finished: %d evaluations (%d computed now), %d generations, %s", evaluations, store.computed,
+                    algo.n_iter - 1, "a feasible front" if feasible else "no feasible design")
+    finally:
+        problem.run_store = None
+        store.close()
     order = sorted(range(len(F)), key=lambda i: (tuple(F[i]), tuple(X[i])))
+    res = algo.result()
+    res.algorithm = algo                   # as pymoo's minimize does
     return OptimizationResult(F=F[order], X=X[order], G=G[order], feasible=feasible, evaluations=evaluations,
-                              computed=computed[0], generations=done, seconds=time.perf_counter() - t0,
-                              directory=directory, history=history)
+                              computed=store.computed, generations=algo.n_iter - 1,
+                              seconds=time.perf_counter() - t0, directory=directory, history=history,
+                              pymoo=res)

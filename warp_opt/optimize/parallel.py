@@ -30,6 +30,8 @@ from pymoo.parallelization.dask import DaskParallelization
 
 from warp_opt.errors import InputError
 
+logger = logging.getLogger(__name__)
+
 
 class _Bookkeeping:
     """Replay of stored evaluations and the per-evaluation callback (see the module docstring)."""
@@ -149,6 +151,7 @@ def make_runner(workers: int = 1, scheduler: str | None = None):
             client = Client(scheduler, timeout="10s")
         except (OSError, TimeoutError) as e:
             raise InputError(f"cannot connect to the Dask scheduler at {scheduler}: {e}") from None
+        logger.info("Dask: the cluster at %s, dashboard at %s", scheduler, client.dashboard_link)
         try:
             yield DaskRunner(client)
         finally:
@@ -170,6 +173,7 @@ def make_runner(workers: int = 1, scheduler: str | None = None):
                            env={"NUMBA_NUM_THREADS": str(sweep_threads), "OMP_NUM_THREADS": str(sweep_threads)})
     try:
         client = Client(cluster)
+        logger.info("Dask: %d local workers, dashboard at %s", workers, client.dashboard_link)
         try:
             yield DaskRunner(client)
         finally:

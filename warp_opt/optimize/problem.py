@@ -88,11 +88,29 @@ class CascadeProblem(ElementwiseProblem):
     """pymoo ElementwiseProblem over a case's design variables (module docstring).
 
     case : a Case or a path to a case file with an ``[optimization]`` table.
-    runner : pymoo elementwise runner (see :mod:`warp_opt.parallel`); default in-process.
+    elementwise_runner : pymoo's elementwise runner: ``LoopedElementwiseEvaluation`` (the
+        default, in this process), ``DaskParallelization``, or one of
+        :mod:`warp_opt.optimize.parallel`.
     workdir : root directory for evaluators that write files (``command``).
+    runner : the same as ``elementwise_runner`` (warp-opt's name for it before); give one.
+    kwargs : passed to pymoo's Problem (``callback``, ``replace_nan_values_by``, ...); the
+        case sets n_var, n_obj, n_ieq_constr, xl and xu.
+
+    A :class:`~warp_opt.optimize.callback.RunStore` among the callbacks of the algorithm that
+    evaluates the problem stores every evaluation as it completes (see there).
     """
 
-    def __init__(self, case, runner=None, workdir=None):
+    #: the RunStore storing this problem's evaluations, while one does (run_optimization, evaluate)
+    run_store = None
+
+    def __init__(self, case, elementwise_runner=None, workdir=None, *, runner=None, **kwargs):
+        if runner is not None and elementwise_runner is not None:
+            raise InputError("CascadeProblem: give elementwise_runner or its alias runner, not both")
+        runner = elementwise_runner if elementwise_runner is not None else runner
+        fixed = sorted({"n_var", "n_obj", "n_ieq_constr", "n_eq_constr", "n_constr", "xl", "xu", "vars",
+                        "elementwise"} & set(kwargs))
+        if fixed:
+            raise InputError(f"CascadeProblem: {', '.join(fixed)} come from the case; do not pass them")
 
         case = case if isinstance(case, Case) else load_case(case)
         self.case = case
@@ -113,7 +131,7 @@ class CascadeProblem(ElementwiseProblem):
                          n_ieq_constr=len(self.constraint_names),
                          xl=np.array([v.lower for v in self.spec.variables]),
                          xu=np.array([v.upper for v in self.spec.variables]),
-                         elementwise_runner=runner or LoopedElementwiseEvaluation())
+                         elementwise_runner=runner or LoopedElementwiseEvaluation(), **kwargs)
         self.workdir = None if workdir is None else str(workdir)
         self.records: list[dict] = []
         self.evaluator_state: dict = {}   # what the evaluator's prepare() returned (prepare_evaluator)
@@ -135,7 +153,8 @@ class CascadeProblem(ElementwiseProblem):
     # -- pickling: the case and settings only -------------------------------------------
     def __getstate__(self):
         state = self.__dict__.copy()
-        state.update(_context=None, _probe=None, records=[], elementwise_runner=LoopedElementwiseEvaluation())
+        state.update(_context=None, _probe=None, records=[], elementwise_runner=LoopedElementwiseEvaluation(),
+                     run_store=None)
         return state
 
     # -- the cached context ---------------------------------------------------------------
@@ -346,11 +365,43 @@ class CascadeProblem(ElementwiseProblem):
         out["G"] = np.asarray(rec["G"], dtype=float)
         out["record"] = rec
 
+    def evaluate(self, X, *args, **kwargs):
+        """pymoo's evaluate; with a RunStore among the calling algorithm's callbacks (pymoo passes
+        ``algorithm=``), the batch's evaluations are stored as they complete."""
+        algorithm = kwargs.get("algorithm")
+        store = _run_store_of(algorithm) if self.run_store is None else None
+        if store is None:
+            return super().evaluate(X, *args, **kwargs)
+        store.attach(self, algorithm)
+        self.run_store = store
+        try:
+            return super().evaluate(X, *args, **kwargs)
+        finally:
+            self.run_store = None
+
     def _evaluate_elementwise(self, X, out, *args, **kwargs):
-        super()._evaluate_elementwise(X, out, *args, **kwargs)
+        runner = self.elementwise_runner
+        if self.run_store is not None:
+            self.elementwise_runner = self.run_store.storing_runner(runner)
+        try:
+            super()._evaluate_elementwise(X, out, *args, **kwargs)
+        finally:
+            self.elementwise_runner = runner
         records = out.pop("record", None)      # gathered here, in the main process, whatever the runner
         if records is not None:
             self.records.extend(records)
+
+
+def _run_store_of(algorithm):
+    """The RunStore among ``algorithm``'s callbacks (CallbackCollections searched), or None.
+    Known by what it does, so that this module need not import the callback's."""
+    stack = [getattr(algorithm, "callback", None)]
+    while stack:
+        c = stack.pop()
+        if hasattr(c, "storing_runner") and hasattr(c, "attach"):
+            return c
+        stack.extend(getattr(c, "callbacks", ()) or ())
+    return None
 
 
 def _finite(rec: dict, penalty: float) -> None:

@@ -10,6 +10,8 @@ from warp_opt.cases.cascade2d import perturbs_base
 from warp_opt.errors import InputError
 from warp_opt.geometry import PARAMETERS
 from warp_opt.geometry.parameterisation import variables_of
+from warp_opt.optimize.algorithms import ALGORITHMS as _ALGORITHM_TABLE
+from warp_opt.optimize.algorithms import parse_termination
 from warp_opt.util.schema import check_value
 
 #: objective value of a design that could not be scored (finite: pymoo and the plots need it)
@@ -29,14 +31,14 @@ DERIVED = {
 }
 _DERIVED_RANGE = {"le_radius_ratio": (0.0, 0.5)}
 
-ALGORITHMS = ("nsga2", "ga")
+ALGORITHMS = tuple(_ALGORITHM_TABLE)
 
 # [optimization] key -> (type, default)
 _OPT_KEYS = {
     "variables": (dict, None), "objectives": (list, None), "constraints": (list, None),
     "min_gap": (float, 0.0), "algorithm": (str, "nsga2"), "pop_size": (int, 20), "generations": (int, 10),
     "seed": (int, 1), "penalty": (float, PENALTY), "best": (int, 8), "worst": (int, 5),
-    "max_chord_angle": (float, 85.0),
+    "max_chord_angle": (float, 85.0), "termination": (str, None), "options": (dict, None),
 }
 
 
@@ -63,6 +65,8 @@ class OptimizationSpec:
     penalty: float = PENALTY
     best: int = 8                  # best designs written with their meshes
     worst: int = 5                 # worst sweep designs written with their meshes
+    termination: str | None = None  # n_gen:N | n_eval:N | time:SECONDS | default; None: `generations`
+    options: dict | None = None    # [optimization.options]: keyword arguments of the pymoo algorithm
 
 
 def optimization_spec(case: Case) -> OptimizationSpec:
@@ -149,6 +153,11 @@ def _settings(values: dict, where: str) -> OptimizationSpec:
         raise InputError(f"{where} objectives: at least one objective is needed")
     if values["algorithm"] not in ALGORITHMS:
         raise InputError(f"{where} algorithm: '{values['algorithm']}' (known: {', '.join(ALGORITHMS)})")
+    if values["termination"] is not None:
+        try:
+            parse_termination(values["termination"])
+        except InputError as e:
+            raise InputError(f"{where} {e}") from None
     if not 0.0 < values["max_chord_angle"] <= 85.0:
         raise InputError(f"{where} max_chord_angle: degrees in (0, 85], got {values['max_chord_angle']}")
     if not 0.0 <= values["min_gap"] < 0.5:

@@ -111,6 +111,11 @@ class ResultStore:
     def count(self) -> int:
         return int(self._db.execute("SELECT COUNT(*) FROM evaluations").fetchone()[0])
 
+    def count_feasible(self) -> int:
+        """Stored evaluations whose record says feasible (every constraint satisfied)."""
+        return int(self._db.execute(
+            "SELECT COUNT(*) FROM evaluations WHERE json_extract(record, '$.feasible')").fetchone()[0])
+
     def export_csv(self, path, variables, objectives, constraints) -> Path:
         """One line per evaluation: generation, index, the variables, F, G, status, quality, seconds."""
         path = Path(path)
