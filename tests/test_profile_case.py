@@ -179,3 +179,55 @@ def test_blade_le_does_not_apply_and_bad_file_names_it(tmp_path, capsys):
     (tmp_path / "blade.dat").write_text("x y\n0 0\n1 nan\n")
     code, _, err = run(capsys, "case", case)
     assert code == 2 and "blade.dat" in err and "line 3" in err and len(err.strip().splitlines()) == 1
+
+
+FAMILY = """
+[case]
+name = "family"
+mode = "free-periodic"
+
+[cascade]
+pitch = 0.8
+x_inlet = -1.0
+x_outlet = 2.0
+
+[blade]
+stagger = 25.0
+{parameterisation}
+[optimization]
+seed = 3
+"""
+
+
+def test_optimization_needs_only_a_seed(tmp_path):
+    from warp_opt.cases import load_case
+    from warp_opt.geometry import PARAMETERS
+    from warp_opt.optimize.spec import optimization_spec
+
+    path = tmp_path / "family.toml"
+    path.write_text(FAMILY.format(parameterisation=""))
+    spec = optimization_spec(load_case(path))
+    assert spec.seed == 3 and spec.pop_size >= 1 and spec.generations >= 1
+    names = [v.name for v in spec.variables]
+    assert names == [n for n in PARAMETERS if n not in ("chord", "te_thickness")]
+    assert all((v.lower, v.upper) == PARAMETERS[v.name][:2] for v in spec.variables)
+    # a family blade perturbed by camber/thickness B-splines: the parameterisation's variables
+    path.write_text(FAMILY.format(parameterisation='[parameterisation]\nkind = "camber_thickness"\nn_camber = 2\n'
+                                                   'n_thickness = 3\nmax_camber = 0.01\n'))
+    spec = optimization_spec(load_case(path))
+    assert [(v.name, v.lower, v.upper) for v in spec.variables] == [
+        ("camber_1", -0.01, 0.01), ("camber_2", -0.01, 0.01),
+        ("thickness_1", -0.2, 0.2), ("thickness_2", -0.2, 0.2), ("thickness_3", -0.2, 0.2)]
+
+
+def test_family_blade_perturbed_in_a_case(tmp_path):
+    from warp_opt.cases import build_case, load_case
+
+    path = tmp_path / "family.toml"
+    path.write_text(FAMILY.format(parameterisation='[parameterisation]\nkind = "ffd"\n')
+                    + "[design]\nffd_y_2_1 = 0.02\n")
+    case = load_case(path)
+    built = build_case(case)
+    moved = np.hypot(*(built.contour - built.base.contour).T)
+    assert 1e-3 < moved.max() <= 0.02 * built.base.chord
+    assert built.new.n_points == built.base.n_points
