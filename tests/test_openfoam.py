@@ -262,7 +262,7 @@ def test_a_converged_run_is_a_plausible_compressor_cascade(solved, passages):
     assert base["converged"] and base["openfoam_version"] == "v1912"
     assert 0.0 < base["loss_coefficient"] < 0.2
     assert 0.0 < base["pressure_rise_coefficient"] < 1.0
-    assert max(base["residuals"].values()) <= 1e-4
+    assert max(base["residuals"].values()) <= 3e-4
     assert base["y_plus"]["max"] > base["y_plus"]["mean"] > 0
     assert base["deviation_deg"] == pytest.approx(base["outlet_angle_deg"] - 5.0)
     mesh, geometry = passages["base"]

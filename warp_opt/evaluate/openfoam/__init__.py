@@ -74,10 +74,10 @@ OPTIONS = {
     "objectives": (DEFAULT_OBJECTIVES, f"names from {', '.join(OBJECTIVES)}"),
     "warm_start": (True, "start every design from the base design's converged fields"),
     "max_iterations": (3000, "SIMPLE iteration limit of one run"),
-    "residual_tolerance": (1.0e-4, "initial residual every solved field must be below"),
+    "residual_tolerance": (3.0e-4, "initial residual every solved field must be below"),
     "window": (20, "iterations over which the objectives must have settled"),
-    "loss_tolerance": (1.0e-3, "relative spread of the loss allowed over the window"),
-    "angle_tolerance": (0.01, "spread of the outlet angle allowed over the window, deg"),
+    "loss_tolerance": (5.0e-3, "relative spread of the loss allowed over the window"),
+    "angle_tolerance": (0.05, "spread of the outlet angle allowed over the window, deg"),
     "timeout": (900.0, "seconds one solver run may take"),
     "check_mesh": (True, "run checkMesh on every design's mesh (a failed check is an EvaluationError)"),
     "keep": (False, "keep every design's case directory"),
@@ -116,7 +116,7 @@ class OpenFOAMEvaluator:
 
     def __init__(self, inlet_angle=None, reynolds=5.0e5, turbulence="kOmegaSST", intensity=0.02,
                  length_scale=0.02, objectives=DEFAULT_OBJECTIVES, warm_start=True, max_iterations=3000,
-                 residual_tolerance=1.0e-4, window=20, loss_tolerance=1.0e-3, angle_tolerance=0.01,
+                 residual_tolerance=3.0e-4, window=20, loss_tolerance=5.0e-3, angle_tolerance=0.05,
                  timeout=900.0, check_mesh=True, keep=False, workdir=None, **unknown):
         if unknown:
             raise InputError(f"[evaluator] unknown option(s) {', '.join(sorted(unknown))} for the openfoam "

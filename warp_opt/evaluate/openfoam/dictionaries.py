@@ -202,14 +202,14 @@ solvers
         solver          GAMG;
         smoother        GaussSeidel;
         tolerance       1e-8;
-        relTol          0.05;
+        relTol          0.01;     // 0.05 and 0.1 (the tutorials'): 10-20 % more SIMPLE iterations
     }
     "(U|k|omega|nuTilda)"
     {
         solver          smoothSolver;
         smoother        symGaussSeidel;
         tolerance       1e-9;
-        relTol          0.1;
+        relTol          0.01;
     }
 }
 SIMPLE

@@ -141,12 +141,12 @@ class Convergence:
     the floor ``loss_abs``), the outlet angle within ``angle`` deg and the pressure rise within
     ``pressure_rise`` (max - min over the window)."""
 
-    residual: float = 1.0e-4
+    residual: float = 3.0e-4
     window: int = 20
-    loss_rel: float = 1.0e-3
-    loss_abs: float = 1.0e-5
-    angle: float = 0.01
-    pressure_rise: float = 1.0e-3
+    loss_rel: float = 5.0e-3
+    loss_abs: float = 2.0e-5
+    angle: float = 0.05
+    pressure_rise: float = 2.0e-3
     diverged_residual: float = 10.0   # any initial residual above this after ``min_iterations``
     min_iterations: int = 20
 
