@@ -125,6 +125,19 @@ def test_camber_thickness_sweep_and_narrowed_variables(tmp_path, capsys):
     assert s["failed"] == 0 and s["invalid_meshes"] == 0 and s["valid_meshes"] == s["feasible_geometry"] == 12
 
 
+def test_large_ffd_moves_are_rejected_with_reasons_never_failed(tmp_path, capsys):
+    """A lattice box of 25 % of the chord with the inlet 8 % of the chord ahead of the blade:
+    designs that fold or reach the inlet are infeasible with their reason; none fails."""
+    case = write_case(tmp_path, parameterisation=FFD.replace("0.02", "0.25"), optimization="worst = 0")
+    case.write_text(case.read_text().replace("x_inlet = -0.04", "x_inlet = 0.006"))   # the LE at x = 0.01
+    code, out, err = run(capsys, "sweep", case, "--samples", 24, "--out", tmp_path / "sweep", "--json")
+    assert code == 0, err
+    s = json.loads(out)
+    assert s["failed"] == 0
+    assert 0 < s["feasible_geometry"] < 24
+    assert sum(n for key, n in s["reasons"].items() if key.startswith("infeasible_geometry")) == 24 - s["feasible_geometry"]
+
+
 def test_evaluate_and_case_with_a_design(tmp_path, capsys):
     case = write_case(tmp_path, design="[design]\nffd_y_1_2 = 0.02\nffd_x_2_0 = -0.015\n")
     code, out, err = run(capsys, "evaluate", case, "--json")
