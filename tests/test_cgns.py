@@ -282,3 +282,32 @@ def test_vtk_reads_our_zone_and_patches(tmp_path):
     assert found["Internal"] == (mesh.n_nodes, mesh.n_cells)
     assert found["airfoil"][1] == len(mesh.groups["airfoil"].facets)
     assert found["farfield"][1] == len(mesh.groups["farfield"].facets)
+
+
+def test_mixed_cells_round_trip_section_by_section(tmp_path):
+    pytest.importorskip("warp_opt.mesh.cells", reason="mixed-element meshes are not in this build")
+    # a 4 x 2 strip: quads in the left half, each right-half square as two triangles
+    xs, ys = np.linspace(0.0, 4.0, 5), np.linspace(0.0, 2.0, 3)
+    pts = np.array([(x, y) for y in ys for x in xs])
+    node = {(i, j): j * 5 + i for j in range(3) for i in range(5)}
+    quads, tris = [], []
+    for j in range(2):
+        for i in range(4):
+            a, b, c, d = node[i, j], node[i + 1, j], node[i + 1, j + 1], node[i, j + 1]
+            if i < 2:
+                quads.append([a, b, c, d])
+            else:
+                tris += [[a, b, c], [a, c, d]]
+    bottom = np.array([[node[i, 0], node[i + 1, 0]] for i in range(4)])
+    mesh = Mesh(pts, {"quad": np.array(quads), "triangle": np.array(tris)}, {"bottom": BoundaryGroup("bottom", bottom)})
+    write_mesh(tmp_path / "mixed.cgns", mesh)
+    with h5py.File(tmp_path / "mixed.cgns", "r") as f:
+        zone = f["Base/Zone1"]
+        assert zone["GridElements_QUAD_4"][" data"][()].tolist() == [7, 0]
+        assert zone["GridElements_TRI_3"][" data"][()].tolist() == [5, 0]
+        assert zone[" data"][()].ravel().tolist() == [15, 12, 0]
+    again = read_mesh(tmp_path / "mixed.cgns")
+    assert list(again.topology.blocks) == ["quad", "triangle"]
+    for kind in ("quad", "triangle"):
+        np.testing.assert_array_equal(again.topology.blocks[kind], mesh.topology.blocks[kind])
+    np.testing.assert_array_equal(again.groups["bottom"].facets, bottom)

@@ -82,10 +82,13 @@ _LOCATION = {2: "EdgeCenter", 3: "FaceCenter"}
 def write(path: str, mesh: Mesh, point_data=None, cell_data=None) -> None:
     """Write ``mesh`` (module docstring); point_data {name: (N,) or (N, k)}, cell_data {name: (M,)...}."""
     d = mesh.dim
-    cell_blocks = [(SIMPLEX[d], mesh.cells)]
+    # a mixed mesh keeps its cells block by block, as the file gave them
+    blocks = getattr(mesh.topology, "blocks", None)
+    cell_blocks = list(blocks.items()) if blocks else [(SIMPLEX[d], mesh.cells)]
     groups = {name: [(FACET[d], g.facets)] for name, g in mesh.groups.items()}
     fields = {}
-    for kind, data, size in (("point", point_data, mesh.n_nodes), ("cell", cell_data, mesh.n_cells)):
+    n_cells = sum(len(c) for _, c in cell_blocks)
+    for kind, data, size in (("point", point_data, mesh.n_nodes), ("cell", cell_data, n_cells)):
         fields[kind] = {}
         for name, value in (data or {}).items():
             value = np.asarray(value, dtype=np.float64)
@@ -337,15 +340,12 @@ class _Reader:
             raise self.error(f"cell dimension {cell_dim_}: warp-opt reads 2D and 3D meshes")
         points = self.points(zone, phys_dim)
         sections = self.sections(zone, len(points))
-        blocks, claimed = self.groups(zone, sections, cell_dim_, len(points))
-        for s in sections:
-            if s["dim"] == cell_dim_:
-                blocks.insert(0, (s["type"], s["conn"], ()))
-            elif s["dim"] == cell_dim_ - 1 and not np.any(claimed[id(s)]):
-                blocks.append((s["type"], s["conn"], (s["name"],)))
-        # build_mesh reads the top dimension from the blocks; volume blocks go first, in file order
-        blocks.sort(key=lambda b: -cell_dim(b[0]))
-        return build_mesh(self.path, points, blocks, self.periodic(zone, len(points)))
+        facets, claimed = self.groups(zone, sections, cell_dim_, len(points))
+        cells = [(s["type"], s["conn"], ()) for s in sections if s["dim"] == cell_dim_]
+        facets += [(s["type"], s["conn"], (s["name"],)) for s in sections
+                   if s["dim"] == cell_dim_ - 1 and not np.any(claimed[id(s)])]
+        # the cells first, in the file's order (so a mixed mesh numbers its cells as the file does)
+        return build_mesh(self.path, points, cells + facets, self.periodic(zone, len(points)))
 
     def zone_type(self, zone) -> str:
         types = self.children(zone, "ZoneType_t")
