@@ -157,9 +157,8 @@ def _classes(name: str) -> list:
     from pymoo.algorithms.moo.nsga2 import NSGA2
     from pymoo.algorithms.moo.nsga3 import NSGA3
     from pymoo.algorithms.moo.unsga3 import UNSGA3
-    from pymoo.algorithms.soo.nonconvex.de import DE
+    from pymoo.algorithms.soo.nonconvex.de import DE, Variant
     from pymoo.algorithms.soo.nonconvex.ga import GA
-    from pymoo.algorithms.soo.nonconvex.de import Variant
     classes = {"nsga2": NSGA2, "nsga3": NSGA3, "unsga3": UNSGA3, "moead": ParallelMOEAD, "ga": GA, "de": DE,
                "cmaes": CheckpointableCMAES}[name].__mro__
     return classes + (Variant.__mro__ if name == "de" else ())    # DE hands CR, F, ... to its mating
