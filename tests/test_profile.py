@@ -216,13 +216,17 @@ def test_blunt_trailing_edge_is_closed_by_its_base(tmp_path):
     pts = naca_points()[:-1].copy()
     pts[0, 1] += 0.004        # upper TE point up, lower TE point down: a 0.8 % chord base
     pts = np.vstack([pts, [[1.0, -0.004]]])
-    p = load_profile(write_selig(tmp_path / "blunt.dat", pts))
-    assert p.blunt
-    np.testing.assert_allclose(p.te, [1.0, 0.0], atol=1e-15)
-    g = profile_geometry(p, 200)
-    assert is_simple(g.contour)
-    np.testing.assert_array_equal(g.contour[g.i_te], p.te)
-    assert g.params.te_thickness == pytest.approx(0.008, abs=0.002)
+    for name, order in (("blunt.dat", pts), ("blunt_cw.dat", pts[::-1])):
+        p = load_profile(write_selig(tmp_path / name, order))
+        assert p.blunt
+        np.testing.assert_allclose(p.te, [1.0, 0.0], atol=1e-15)
+        g = profile_geometry(p, 200)
+        assert is_simple(g.contour)
+        np.testing.assert_array_equal(g.contour[g.i_te], p.te)
+        assert g.params.te_thickness == pytest.approx(0.008, abs=0.002)
+        # the base is on the contour: its two corners and points between them
+        on_base = np.abs(g.contour[:, 0] - 1.0) < 1e-12
+        assert on_base.sum() >= 3 and np.ptp(g.contour[on_base, 1]) == pytest.approx(0.008, abs=1e-12)
 
 
 def test_flat_base_in_a_closed_file_has_its_te_in_the_middle(tmp_path):

@@ -57,7 +57,8 @@ strictly increasing where the chordwise position stalls, at a round or blunt
 edge).  So the points cluster at both edges like the families' do.  Every
 point is on the file's polyline (linear interpolation between its points: a
 spline would leave the data by up to 1e-4 chord at a coarse leading edge), and
-the file's extreme points in x and in y are contour points, so the blade's
+the file's extreme points in x and in y, and its corners (turning by more than
+30 degrees, as at a blunt TE's base), are contour points, so the blade's
 bounding box is the file's; the neighbouring samples make room for them by a
 piecewise-linear shift of the stations.
 
@@ -120,6 +121,8 @@ _ARC_SHARE = 0.15
 # an extreme point nearer than this many sample spacings to an edge point is the edge point:
 # the tangent there is normal to that axis, so the bounding box moves by O(spacing^2 curvature)
 _MERGE = 0.35
+# a file point where the polyline turns by more than this is a corner the contour keeps
+_CORNER_DEG = 30.0
 
 _NUMBER_SPLIT = re.compile(r"[,;\s]+")
 _TECPLOT_KEYS = ("TITLE", "VARIABLES", "ZONE", "DATASETAUXDATA", "AUXDATA", "TEXT", "GEOMETRY")
@@ -497,10 +500,8 @@ def load_profile(path, *, scale: float = 1.0, translate=(0.0, 0.0), rotate: floa
         n = pts.shape[0]
         raise InputError(f"{where}: the profile crosses itself: the segment from line {lines[i]} to line "
                          f"{lines[(i + 1) % n]} crosses the one from line {lines[j]} to line {lines[(j + 1) % n]}")
-    if polygon_area(pts) < 0.0:
+    if polygon_area(pts) < 0.0:     # reversed, the closing segment (a blunt TE's base) stays the last
         pts, lines = pts[::-1].copy(), lines[::-1].copy()
-        if blunt:   # keep the base the last segment
-            pts, lines = np.roll(pts, 1, axis=0), np.roll(lines, 1)
     s = np.concatenate([[0.0], np.cumsum(np.hypot(*(np.roll(pts, -1, axis=0) - pts).T))])
     le_s, te_s = _edges(pts, s, blunt)
     le, te = _point_at(pts, s, le_s), _point_at(pts, s, te_s)
@@ -659,6 +660,8 @@ def profile_geometry(profile: Profile, n_points: int) -> BladeGeometry:
     upper = _walk(pts, s, profile.te_s, profile.le_s)[::-1]
     extremes = {int(np.argmin(pts[:, 0])), int(np.argmax(pts[:, 0])), int(np.argmin(pts[:, 1])),
                 int(np.argmax(pts[:, 1]))}
+    # and the corners (a blunt TE's base), which a sample on either side would cut off
+    extremes |= {int(v) for v in np.flatnonzero(_turning(pts) > np.radians(_CORNER_DEG))}
     keep_lower, keep_upper = [], []
     for v in extremes:
         for side, keep in ((lower, keep_lower), (upper, keep_upper)):
