@@ -242,10 +242,15 @@ def test_flat_base_in_a_closed_file_has_its_te_in_the_middle(tmp_path):
 def test_points_a_millionth_of_the_chord_apart_are_kept(tmp_path):
     pts = naca_points()[:-1]
     near = pts[1] + 1e-6 * (pts[0] - pts[1]) / np.hypot(*(pts[0] - pts[1]))
-    pts = np.vstack([pts[:1], near, pts[1:]])
+    kink = pts[-1] + 1e-6 * np.array([0.3, 1.0])     # off the curve: the polyline turns sharply there
+    pts = np.vstack([pts[:1], near, pts[1:], kink])
     p = load_profile(write_selig(tmp_path / "close.dat", pts))
     assert p.points.shape[0] == pts.shape[0]
-    profile_geometry(p, 200)
+    g = profile_geometry(p, 200)
+    def segments(c):
+        return np.hypot(*np.diff(np.vstack([c, c[:1]]), axis=0).T)
+    reference = segments(profile_geometry(load_profile(NACA), 200).contour)
+    assert segments(g.contour).min() > 0.5 * reference.min()     # no sliver edge at the close points
 
 
 def _one_line(excinfo, *parts):

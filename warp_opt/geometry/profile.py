@@ -621,7 +621,7 @@ def _sample_side(side, le, te, m: int, keep) -> np.ndarray:
     stations = (m - 1) * np.arccos(1.0 - 2.0 * np.clip(q, 0.0, 1.0)) / np.pi   # fractional sample index
     knots = {0: 0.0, m - 1: float(m - 1)}
     pinned = {}
-    for v in sorted(set(keep), key=lambda v: stations[v]):
+    for v in dict.fromkeys(keep):         # in the order given: the first ones have precedence
         k = float(stations[v])
         j = round(k)
         if j in (0, m - 1):
@@ -634,7 +634,9 @@ def _sample_side(side, le, te, m: int, keep) -> np.ndarray:
                 continue
         lo = max(i for i in knots if i < j)
         hi = min(i for i in knots if i > j)
-        if not knots[lo] < k < knots[hi]:
+        # not within a fraction of a spacing of a point already kept: that would be a sliver edge
+        # (two file points 1e-6 chord apart); the nearer one stands for both
+        if not (knots[lo] + _MERGE <= k <= knots[hi] - _MERGE):
             continue
         knots[j] = k
         pinned[j] = v
@@ -658,12 +660,12 @@ def profile_geometry(profile: Profile, n_points: int) -> BladeGeometry:
                                                                            - profile.points).T))])
     lower = _walk(pts, s, profile.le_s, profile.te_s)
     upper = _walk(pts, s, profile.te_s, profile.le_s)[::-1]
-    extremes = {int(np.argmin(pts[:, 0])), int(np.argmax(pts[:, 0])), int(np.argmin(pts[:, 1])),
-                int(np.argmax(pts[:, 1]))}
-    # and the corners (a blunt TE's base), which a sample on either side would cut off
-    extremes |= {int(v) for v in np.flatnonzero(_turning(pts) > np.radians(_CORNER_DEG))}
+    extremes = [int(np.argmin(pts[:, 0])), int(np.argmax(pts[:, 0])), int(np.argmin(pts[:, 1])),
+                int(np.argmax(pts[:, 1]))]
+    # then the corners (a blunt TE's base), which a sample on either side would cut off
+    extremes += [int(v) for v in np.flatnonzero(_turning(pts) > np.radians(_CORNER_DEG))]
     keep_lower, keep_upper = [], []
-    for v in extremes:
+    for v in dict.fromkeys(extremes):
         for side, keep in ((lower, keep_lower), (upper, keep_upper)):
             hit = np.flatnonzero(np.all(side == pts[v], axis=1))
             if hit.size:
