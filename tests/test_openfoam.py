@@ -320,3 +320,26 @@ def test_threads_are_bounded():
     env = openfoam_env()
     assert env["OMP_NUM_THREADS"] == "1"
     assert os.path.isdir(env.get("WM_PROJECT_DIR", "/")) or not available()
+
+
+@needs_openfoam
+def test_a_mixed_triangle_quad_mesh_extrudes_to_prisms_and_hexahedra(tmp_path):
+    from pathlib import Path
+
+    from warp_opt.evaluate.openfoam.dictionaries import Physics, write_case
+    from warp_opt.evaluate.openfoam.polymesh import cell_blocks
+    from warp_opt.evaluate.openfoam.run import check_mesh
+    from warp_opt.io import read_mesh
+
+    path = Path(__file__).parent / "data" / "viscous_naca_quad.msh"
+    if not path.exists():
+        pytest.skip(f"{path.name} not present")
+    mesh = read_mesh(path)
+    blocks = cell_blocks(mesh)
+    assert sorted(b.shape[1] for b in blocks) == [3, 4]
+    extrude(mesh.points, blocks, {n: g.facets for n, g in mesh.groups.items()}, wall=("airfoil",)).write(tmp_path)
+    write_case(tmp_path, Physics(0.0), 10, ())
+    checked = check_mesh(tmp_path)
+    assert checked.ok, checked.failed
+    text = (tmp_path / "log.checkMesh").read_text()
+    assert f"hexahedra:     {len(mesh.blocks['quad'])}" in text

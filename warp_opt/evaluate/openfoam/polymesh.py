@@ -136,12 +136,11 @@ def _write_list(path, header: str, values: np.ndarray, fmt: str) -> None:
 def cell_blocks(mesh) -> list:
     """The 2D cells of ``mesh`` as blocks of equal-sized polygons, (M_k, k) int arrays.
 
-    A mesh with several cell shapes exposes them as ``mesh.cell_blocks`` (a list of arrays,
-    or of objects with a ``data`` array); a simplex mesh has one block, ``mesh.cells``.
+    A mixed mesh exposes its cells as ``mesh.blocks`` ({cell type: (M, k) array}; its ``cells``
+    are the corner simplices the morph works on); a simplex mesh has one block, ``mesh.cells``.
     """
-    blocks = getattr(mesh, "cell_blocks", None)
-    if blocks is None:
-        blocks = [mesh.cells]
+    blocks = getattr(mesh, "blocks", None)
+    blocks = list(blocks.values()) if isinstance(blocks, dict) and blocks else [mesh.cells]
     out = []
     for b in blocks:
         b = np.asarray(getattr(b, "data", b), dtype=np.int64)
