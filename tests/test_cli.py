@@ -134,10 +134,11 @@ def test_tangled_input(capsys, tmp_path):
     assert_clean_error(*run(capsys, "morph", path), "tangled")
 
 
-def test_mixed_cells(capsys, tmp_path):
+def test_mixed_dimensions(capsys, tmp_path):
+    # triangles and quads mix (tests/test_mixed.py); a tetrahedron among 2D cells does not
     path = tmp_path / "mixed.su2"
-    path.write_text("NDIME= 2\nNELEM= 2\n5 0 1 2 0\n9 1 3 4 2 1\nNPOIN= 5\n0 0\n1 0\n0 1\n2 0\n2 1\nNMARK= 0\n")
-    assert_clean_error(*run(capsys, "morph", path), "mixed.su2")
+    path.write_text("NDIME= 2\nNELEM= 2\n5 0 1 2 0\n10 1 3 4 2 1\nNPOIN= 5\n0 0\n1 0\n0 1\n2 0\n2 1\nNMARK= 0\n")
+    assert_clean_error(*run(capsys, "morph", path), "mixed.su2", "dimensions")
 
 
 def test_mode_needs_periodic_groups(capsys):

@@ -350,15 +350,21 @@ def _msh22(nodes, elements):
 
 @pytest.mark.parametrize("nodes, elements, message", [
     ([(0, 0, 0), (1, 0, 1), (1, 1, 0)], [(2, 1, 2, 3)], "surface meshes are not supported"),
-    ([(0, 0, 0), (1, 0, 0), (1, 1, 0), (0, 1, 0), (2, 0, 0)],
-     [(3, 1, 2, 3, 4), (2, 2, 5, 3)], "mixed cell types quad, triangle"),
     ([(0, 0, 0), (1, 0, 0)], [(1, 1, 2), (15, 1)], "no triangles or tetrahedra .*line, vertex"),
     ([(0, 0, 0), (1, 0, 0), (0, 1, 0), (0, 0, 1), (0, 0, 2), (1, 0, 2), (0, 1, 2)],
-     [(4, 1, 2, 3, 4), (6, 1, 2, 3, 5, 6, 7)], "mixed cell types tetra, wedge"),
+     [(4, 1, 2, 3, 4), (6, 1, 2, 3, 5, 6, 7)], "prisms, pyramids or hexahedra are not supported yet"),
+    ([(0, 0, 0), (1, 0, 0), (0, 1, 0), (0.5, 0, 0), (0.5, 0.5, 0), (0, 0.5, 0)], [(9, 1, 2, 3, 4, 5, 6)],
+     "unsupported cell type triangle6"),
 ])
 def test_cell_type_and_dimension_rules(tmp_path, nodes, elements, message):
     with pytest.raises(InputError, match=message):
         read_mesh(_write(tmp_path, "bad.msh", _msh22(nodes, elements)))
+
+
+def test_triangles_and_quads_make_one_mixed_mesh(tmp_path):
+    nodes = [(0, 0, 0), (1, 0, 0), (1, 1, 0), (0, 1, 0), (2, 0, 0)]
+    mesh = read_mesh(_write(tmp_path, "mixed.msh", _msh22(nodes, [(3, 1, 2, 3, 4), (2, 2, 5, 3)])))
+    assert mesh.dim == 2 and mesh.cell_types() == {"quad": 1, "triangle": 1} and mesh.n_cells == 2
 
 
 def test_lower_dimensional_elements_are_ignored_in_3d(tmp_path):

@@ -17,7 +17,9 @@ separately.  For each mesh it measures
   several times faster, and the headline ratio is against HXT.
 
 The motion is the cases' own: 2D, the paper_fixed blade shift to a gap of 10 % of the
-pitch; 3D, the duct's circle-to-ellipse transformation.  Then the exponent of morph
+pitch; 3D, the duct's circle-to-ellipse transformation; the boundary-layer row (``bl2d``),
+cases/viscous_cascade.toml's re-staggered, re-cambered and shifted blade on a passage with a
+wall layer of first height 1e-5 chord (its wall layer moving with the blade, docs/viscous.md).  Then the exponent of morph
 time against size is fitted (least squares in log-log).
 """
 from __future__ import annotations
@@ -36,14 +38,21 @@ import numpy as np
 from warp_opt import plotting
 
 CASES = Path(__file__).resolve().parents[1] / "cases"
-SIZES = {"2d": (0.6, 0.3, 0.15, 0.07), "3d": (0.5, 0.3, 0.2)}
-QUICK = {"2d": (1.0, 0.5), "3d": (0.8,)}
+# bl2d: the 2D boundary-layer row, cases/viscous_cascade.toml with a first cell of 1e-5 chord
+# (33 layers): 157 000 nodes at size 0.15
+SIZES = {"2d": (0.6, 0.3, 0.15, 0.07), "3d": (0.5, 0.3, 0.2), "bl2d": (0.15,)}
+QUICK = {"2d": (1.0, 0.5), "3d": (0.8,), "bl2d": (1.0,)}
+BL_FIRST_HEIGHT = 1e-5
+CASE_FILES = {"2d": "paper_fixed.toml", "3d": "duct3d.toml", "bl2d": "viscous_cascade.toml"}
 
 
 def bench_case(kind: str, size: float):
     from warp_opt.cases import load_case
-    case = load_case(CASES / ("paper_fixed.toml" if kind == "2d" else "duct3d.toml"))
+    case = load_case(CASES / CASE_FILES[kind])
     case.tables["mesh"]["size"] = size
+    if kind == "bl2d":
+        case.tables["mesh"]["boundary_layer"] = {**case.tables["mesh"]["boundary_layer"],
+                                                 "first_height": BL_FIRST_HEIGHT}
     return case
 
 
@@ -57,11 +66,11 @@ def measure_one(kind: str, size: float, delaunay: bool = False) -> dict:
     from warp_opt.morph import Morpher, warm_up
 
     t0 = time.perf_counter()
-    jit = warm_up(2 if kind == "2d" else 3, large=True)      # every size's kernels, before any timing
+    jit = warm_up(3 if kind == "3d" else 2, large=True)      # every size's kernels, before any timing
     case = bench_case(kind, size)
     tmp = tempfile.TemporaryDirectory()
     gmsh_file = None
-    if kind == "2d":
+    if kind in ("2d", "bl2d"):
         from warp_opt.cases import base_mesh
         # gmsh also saves its own file of the mesh: `warp-opt morph` is timed on it below
         gmsh_file = os.path.join(tmp.name, "gmsh_base.msh")
@@ -108,6 +117,7 @@ def measure_one(kind: str, size: float, delaunay: bool = False) -> dict:
         "laplace_sweeps": max(rep.iterations, 1), "peak_rss_mb": peak,
         "kb_per_cell": peak * 1024.0 / mesh.n_cells, "ratio_to_gmsh": rep.seconds / mesh.gmsh_seconds,
         "reuse_ratio_to_gmsh": reuse / mesh.gmsh_seconds, "wall_seconds": time.perf_counter() - t0,
+        "wall_spacing": rep.wall_spacing, "relative_quality": rep.relative_quality,
     }
 
 
@@ -173,5 +183,5 @@ if __name__ == "__main__":
     if len(sys.argv) in (4, 5) and sys.argv[1] == "--one" and sys.argv[4:] in ([], ["--delaunay"]):
         print(json.dumps(measure_one(sys.argv[2], float(sys.argv[3]), delaunay=len(sys.argv) == 5)))
     else:
-        print("usage: python -m warp_opt.bench --one 2d|3d SIZE [--delaunay]", file=sys.stderr)
+        print("usage: python -m warp_opt.bench --one 2d|3d|bl2d SIZE [--delaunay]", file=sys.stderr)
         sys.exit(2)

@@ -24,7 +24,8 @@ def save(fig: Figure, path) -> Path:
 
 def _draw(ax, mesh, q, title, lw=0.15):
     p = mesh.points
-    tpc = ax.tripcolor(p[:, 0], p[:, 1], mesh.cells, facecolors=np.clip(q, 0, 1), cmap="viridis",
+    tri, cell = mesh.triangulation()          # a quad drawn as two triangles of its quality
+    tpc = ax.tripcolor(p[:, 0], p[:, 1], tri, facecolors=np.clip(np.asarray(q)[cell], 0, 1), cmap="viridis",
                        vmin=0, vmax=1, edgecolors="k", linewidth=lw)
     ax.set_aspect("equal")
     ax.set_title(title, fontsize=9)

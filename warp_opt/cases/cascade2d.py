@@ -151,7 +151,7 @@ def base_mesh(case: Case, geometry=None, threads: int = 1, write: str | None = N
     return passage_mesh(g.contour, c["pitch"], camber=g.camber, x_inlet=c["x_inlet"], x_outlet=c["x_outlet"],
                         h_far=(m["h_far"] or None), growth=m["growth"], size_factor=m["size"],
                         periodic_shape=c["periodic_shape"], algorithm=m["algorithm"] or "frontal-delaunay",
-                        threads=threads, write=write)
+                        threads=threads, write=write, boundary_layer=m["boundary_layer"])
 
 
 def design_params(case: Case, overrides: dict | None = None):

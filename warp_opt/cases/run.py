@@ -30,7 +30,7 @@ def run_case(case: Case, out_dir=None, progress=None, threads: int = 1, figures:
     morph_opts = case.table("morph")
     morpher = Morpher(mesh, built.treatment, min_quality=case.min_quality, method=morph_opts["method"],
                       predictor_steps=morph_opts["predictor_steps"], fade=morph_opts["fade"],
-                      check=morph_opts["check"])
+                      check=morph_opts["check"], min_relative_quality=case.table("case")["min_relative_quality"])
     result = morpher.morph(built.motion, progress=progress)
     rep = result.report
     final = result.mesh
@@ -42,7 +42,8 @@ def run_case(case: Case, out_dir=None, progress=None, threads: int = 1, figures:
         inverted_predictor=rep.inverted_predictor, valid=rep.valid, reason=rep.reason,
         iterations=rep.iterations, substeps=rep.substeps, seconds=rep.seconds,
         setup_seconds=rep.setup_seconds, jit_seconds=rep.jit_seconds, max_free_motion=rep.max_free_motion,
-        inverted_history=rep.inverted_history)
+        inverted_history=rep.inverted_history, cell_types=rep.cell_types, relative_quality=rep.relative_quality,
+        wall_spacing=rep.wall_spacing)
     if case.kind == "cascade2d":
         contour = final.points[mesh.blade_nodes]
         narrowest = narrowest_gap(contour, case, built.periodic_curves)
@@ -84,7 +85,7 @@ def run_case(case: Case, out_dir=None, progress=None, threads: int = 1, figures:
 def _gap_cells(final, q, best) -> dict:
     """Quality of the cells in the narrowest gap (centroids within the gap width of its midpoint)."""
     mid = best.where.mean(axis=0)
-    cent = final.points[final.cells].mean(axis=1)
+    cent = final.cell_centroids()
     near = np.linalg.norm(cent - mid, axis=1) <= max(best.distance, 1e-12)
     if not near.any():
         near[np.argmin(np.linalg.norm(cent - mid, axis=1))] = True

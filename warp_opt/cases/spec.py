@@ -15,9 +15,10 @@ from warp_opt.util.schema import REQUIRED
 # table -> {key: (type, default)}; a default of REQUIRED must be given; None: validated elsewhere.
 COMMON = {
     "case": {"name": (str, REQUIRED), "description": (str, ""), "kind": (str, "cascade2d"),
-             "mode": (str, "fixed"), "min_quality": (float, 0.01)},
+             "mode": (str, "fixed"), "min_quality": (float, 0.01), "min_relative_quality": (float, 0.2)},
+    # boundary_layer: {first_height, ratio, thickness, quads} (cascade2d: gmsh's BoundaryLayer field)
     "mesh": {"size": (float, 1.0), "n_points": (int, 200), "h_far": (float, 0.0), "growth": (float, 1.15),
-             "algorithm": (str, ""), "h": (float, 0.0)},
+             "algorithm": (str, ""), "h": (float, 0.0), "boundary_layer": (dict, None)},
     "morph": {"method": (str, "constrained"), "predictor_steps": (int, 4), "fade": (float, 0.0),
               "check": (bool, True)},
     # planar groups whose nodes slide within their plane (end walls, inlet/outlet planes, symmetry)

@@ -19,20 +19,29 @@ def _motion_from_args(mesh, args):
             if len(nums) != mesh.dim:
                 raise InputError(f"--translate {group}: expected {mesh.dim} numbers for a "
                                  f"{mesh.dim}D mesh, got {len(nums)}")
-            motions.append(Translate(mesh.group(group).nodes, np.array([number(v, "--translate") for v in nums])))
+            motions.append(Translate(_group_nodes(mesh, group), np.array([number(v, "--translate") for v in nums])))
         elif kind == "rotate":
             group, *nums = spec
             if len(nums) != 3:
                 raise InputError(f"--rotate {group}: expected DEG CX CY, got {len(nums)} numbers")
             deg, cx, cy = (number(v, "--rotate") for v in nums)
             center = np.array([cx, cy] + [0.0] * (mesh.dim - 2))
-            motions.append(Rotate(mesh.group(group).nodes, deg, center))
+            motions.append(Rotate(_group_nodes(mesh, group), deg, center))
         else:
             from warp_opt.geometry.mapping import map_contour_file
             motions.append(map_contour_file(mesh, *spec))
     if args.displace:
         motions.append(displacement_motion(mesh, load_npy(args.displace)))
     return BoundaryMotion(motions)
+
+
+def _group_nodes(mesh, names: str) -> np.ndarray:
+    """The nodes of a comma-separated list of groups, moved together: a node shared by two of them
+    is listed (and so moved) once."""
+    parts = [p.strip() for p in names.split(",")]
+    if any(not p for p in parts):
+        raise InputError(f"empty group name in '{names}'")
+    return np.unique(np.concatenate([mesh.group(p).nodes for p in parts]))
 
 
 def _treatment(mesh, args):
@@ -48,7 +57,8 @@ def cmd_morph(args) -> int:
     mesh = read_mesh(args.mesh)
     motion = _motion_from_args(mesh, args)
     treatment = _treatment(mesh, args)
-    morpher = Morpher(mesh, treatment, method=args.method, min_quality=args.min_quality)
+    morpher = Morpher(mesh, treatment, method=args.method, min_quality=args.min_quality,
+                      min_relative_quality=args.min_relative_quality, wall_layer=args.wall_layer)
     with Progress("morph", not args.json) as bar:
         result = morpher.morph(motion, progress=bar)
     rep = result.report
@@ -58,7 +68,7 @@ def cmd_morph(args) -> int:
     out["output"] = None
     if args.out and (rep.valid or args.force):
         data = {}
-        if not args.out.lower().endswith((".su2", ".msh")):   # only VTK-like formats hold fields
+        if not args.out.lower().endswith((".su2", ".msh", ".mesh")):   # only VTK-like formats hold fields
             data = {"point_data": {"displacement": result.mesh.points - mesh.points},
                     "cell_data": {"quality": result.quality}}
         write_mesh(args.out, result.mesh, **data)
@@ -88,9 +98,9 @@ def add_command(sub):
     p = sub.add_parser("morph", help="adapt a mesh to a prescribed boundary motion")
     p.add_argument("mesh", help="input mesh (.msh, .su2, .vtu, .mesh, ...)")
     p.add_argument("--translate", nargs="+", action=OrderedMotions, dest="motions", metavar=("GROUP", "D"),
-                   help="translate GROUP by DX DY [DZ] (repeatable)")
+                   help="translate GROUP (or GROUP,GROUP,...: moved together) by DX DY [DZ] (repeatable)")
     p.add_argument("--rotate", nargs="+", action=OrderedMotions, dest="motions", metavar=("GROUP", "X"),
-                   help="rotate GROUP by DEG counter-clockwise about (CX, CY) (repeatable)")
+                   help="rotate GROUP (or GROUP,GROUP,...) by DEG counter-clockwise about (CX, CY) (repeatable)")
     p.add_argument("--displace", metavar="FILE.npy",
                    help="(N, dim) prescribed displacement of boundary nodes (interior rows ignored)")
     p.add_argument("--boundary-file", nargs=2, action=OrderedMotions, dest="motions", metavar=("GROUP", "FILE"),
@@ -99,9 +109,15 @@ def add_command(sub):
     p.add_argument("--mode", default="fixed", choices=("fixed", "free-periodic", "free-all"),
                    help="treatment of the outer boundary (default fixed)")
     p.add_argument("--periodic", nargs=2, metavar=("GROUP_A", "GROUP_B"),
-                   help="periodic groups, for meshes whose pairs are not stored in the file")
+                   help="periodic groups, for meshes whose pairs are not stored in the file: paired by their "
+                        "translation, found from the nodes (within 1e-6 of its length), then made exact")
     p.add_argument("--min-quality", type=finite, default=0.01, metavar="Q",
                    help="validity threshold on the mean-ratio quality (default 0.01)")
+    p.add_argument("--min-relative-quality", type=finite, default=0.2, metavar="Q",
+                   help="validity threshold for the cells below --min-quality in the base mesh (stretched "
+                        "wall-layer cells): the mean ratio relative to their base shape (default 0.2)")
+    p.add_argument("--wall-layer", choices=("auto", "off"), default="auto",
+                   help="auto (default): the nodes of the wall layers found in the mesh move with their wall")
     p.add_argument("--out", metavar="FILE", help="output mesh; format from the extension")
     p.add_argument("--force", action="store_true", help="write the output even if it is not valid")
     p.add_argument("--json", action="store_true", help="print one JSON object on stdout")

@@ -1,8 +1,9 @@
 """Turn what a reader found (points, element blocks, periodic node pairs) into a Mesh.
 
 Every reader ends here, so the rules are the same for all formats: the top-dimensional
-blocks must be simplices of one kind, triangles with z == 0 everywhere make a 2D mesh,
-lower-dimensional blocks carrying group names become boundary groups, the rest is ignored.
+blocks are the cells (of the types mesh/cells.py knows: triangles and quads, tetrahedra,
+prisms, pyramids), 2D cells with z == 0 everywhere make a 2D mesh, lower-dimensional
+blocks carrying group names become boundary groups, the rest is ignored.
 """
 from __future__ import annotations
 
@@ -11,6 +12,7 @@ import re
 import numpy as np
 
 from warp_opt.errors import InputError
+from warp_opt.mesh.cells import NODES as CELL_NODES
 from warp_opt.mesh.model import BoundaryGroup, Mesh, PeriodicPair
 
 _DIM = {"vertex": 0, "line": 1, "triangle": 2, "quad": 2, "polygon": 2,
@@ -34,13 +36,15 @@ def runs(keys) -> list[tuple[object, slice]]:
     return out
 
 
-def build_mesh(path: str, points, blocks, periodic=None) -> Mesh:
+def build_mesh(path: str, points, blocks, periodic=None, cell_tags=None) -> Mesh:
     """Make the Mesh of a file; every problem is an InputError naming ``path``.
 
     points : (N, 2|3) float array, in file order.
     blocks : list of (meshio cell type, (n, k) int array of node indices, tuple of group
         names), in file order.  Names matter for facet blocks only.
     periodic : (P, 2) int array of (slave, master) node indices, or None.
+    cell_tags : {block index: (n,) int array} for the cell blocks that carry a tag per cell (Medit's
+        references), or None.
     """
     points = np.asarray(points, dtype=np.float64)
     n = len(points)
@@ -57,20 +61,24 @@ def build_mesh(path: str, points, blocks, periodic=None) -> Mesh:
     if top < 2:
         found = ", ".join(sorted({t for t, _, _ in blocks})) or "none"
         raise InputError(f"{path}: no triangles or tetrahedra (cell types found: {found})")
-    top_types = sorted({t for (t, _, _), d in zip(blocks, dims) if d == top})
-    if top_types != [SIMPLEX[top]]:
-        raise InputError(f"{path}: unsupported or mixed cell types {', '.join(top_types)}; "
-                         f"warp-opt needs only triangles (2D) or only tetrahedra (3D)")
+    top_types = list(dict.fromkeys(t for (t, _, _), d in zip(blocks, dims) if d == top))
+    unknown = [t for t in top_types if t not in CELL_NODES]
+    if unknown:
+        raise InputError(f"{path}: unsupported cell type {', '.join(unknown)} (supported: "
+                         f"{', '.join(t for t in CELL_NODES if cell_dim(t) == top)})")
     if top == 2 and points.shape[1] == 3:
         if np.any(points[:, 2] != 0):
             raise InputError(f"{path}: surface meshes are not supported (triangles with z != 0)")
         points = points[:, :2]
-    widths = {SIMPLEX[top]: top + 1, FACET[top]: top}
+    widths = {**{t: CELL_NODES[t] for t in top_types}, FACET[top]: top}
     for cell_type, conn, _ in blocks:
         if cell_type in widths and conn.shape[1] != widths[cell_type]:
             raise InputError(f"{path}: {cell_type} elements with {conn.shape[1]} nodes "
                              f"instead of {widths[cell_type]}")
-    cells = np.concatenate([c for (t, c, _) in blocks if t == SIMPLEX[top]])
+    # the cells block by block, in the order their types first appear (a file may interleave them)
+    cells = {t: np.concatenate([c for (u, c, _) in blocks if u == t]) for t in top_types}
+    if cell_tags is not None:
+        cell_tags = np.concatenate([cell_tags[k] for t in top_types for k, (u, _, _) in enumerate(blocks) if u == t])
     facets: dict[str, list] = {}
     for cell_type, conn, names in blocks:
         if cell_type == FACET[top]:
@@ -81,7 +89,7 @@ def build_mesh(path: str, points, blocks, periodic=None) -> Mesh:
         raise InputError(f"{path}: the periodic node pairs refer to nodes that are not in the file")
     pairs = [] if periodic is None or not len(periodic) else periodic_pairs(points, periodic, groups)
     try:
-        return Mesh(points, cells, groups, pairs)
+        return Mesh(points, cells, groups, pairs, cell_tags=cell_tags)
     except InputError as e:  # includes TangledMeshError, whose type is kept
         raise type(e)(f"{path}: {e}") from None
 

@@ -1,4 +1,4 @@
-"""Every other format, through meshio: points and the one simplex block.
+"""Every other format, through meshio: points and the cell blocks.
 
 meshio prints its warnings to stderr itself; the library must stay quiet, so its output
 is captured, and its exceptions (of any type) become one-line InputErrors.
@@ -13,7 +13,7 @@ import meshio
 import numpy as np
 
 from warp_opt.errors import InputError
-from warp_opt.io.build import SIMPLEX, build_mesh
+from warp_opt.io.build import build_mesh
 from warp_opt.mesh.model import Mesh
 from warp_opt.util.atomic import atomic_write
 
@@ -62,8 +62,10 @@ def write(path: str, mesh: Mesh, point_data=None, cell_data=None, *, file_format
                 raise InputError(f"cannot write '{path}': {kind} data '{name}' has shape "
                                  f"{value.shape}, expected {size} rows")
             fields[-1][name] = _pad(value) if pad and value.ndim == 2 and value.shape[1] == 2 else value
-    m = meshio.Mesh(points, [(SIMPLEX[mesh.dim], mesh.cells)], point_data=fields[0],
-                    cell_data={k: [v] for k, v in fields[1].items()})
+    # cell data split by block, as meshio holds it
+    ends = np.cumsum([len(c) for c in mesh.blocks.values()])[:-1]
+    m = meshio.Mesh(points, list(mesh.blocks.items()), point_data=fields[0],
+                    cell_data={k: np.split(v, ends) for k, v in fields[1].items()})
     try:
         with atomic_write(path, os.path.splitext(path)[1]) as tmp, contextlib.redirect_stderr(io.StringIO()), \
                 contextlib.redirect_stdout(io.StringIO()):

@@ -13,7 +13,7 @@ import numpy as np
 from meshio.gmsh import gmsh_to_meshio_type, meshio_to_gmsh_type
 
 from warp_opt.errors import InputError
-from warp_opt.io.build import FACET, SIMPLEX, build_mesh, cell_dim, runs
+from warp_opt.io.build import FACET, build_mesh, cell_dim, runs
 from warp_opt.io.meshio_formats import read_meshio
 from warp_opt.io.text import Lines, read_lines
 from warp_opt.mesh.model import Mesh
@@ -235,7 +235,7 @@ def write(path: str, mesh: Mesh, point_data=None, cell_data=None) -> None:
         return by_name.get(name, len(entity_nodes))
 
     links = [(entity(p.upper_name, p.upper), entity(p.lower_name, p.lower), p) for p in mesh.periodic]
-    elements = [(d, 1, SIMPLEX[d], mesh.cells)] + [
+    elements = [(d, 1, kind, conn) for kind, conn in mesh.blocks.items()] + [
         (d - 1, i + 1, FACET[d], g.facets) for i, g in enumerate(groups) if len(g.facets)]
     n_elements = sum(len(e[3]) for e in elements)
 

@@ -9,7 +9,7 @@ from __future__ import annotations
 import numpy as np
 
 from warp_opt.errors import InputError
-from warp_opt.io.build import FACET, SIMPLEX, build_mesh, runs
+from warp_opt.io.build import FACET, build_mesh, runs
 from warp_opt.io.text import Lines, read_lines
 from warp_opt.mesh.model import Mesh
 from warp_opt.util.atomic import atomic_write
@@ -90,7 +90,11 @@ def write(path: str, mesh: Mesh, point_data=None, cell_data=None) -> None:
     d, m, n = mesh.dim, mesh.n_cells, mesh.n_nodes
     with atomic_write(path) as tmp, open(tmp, "w", encoding="utf-8", newline="\n") as f:
         f.write(f"NDIME= {d}\nNELEM= {m}\n")
-        np.savetxt(f, np.column_stack([np.full(m, _VTK[SIMPLEX[d]]), mesh.cells, np.arange(m)]), fmt="%d")
+        start = 0
+        for kind, conn in mesh.blocks.items():
+            np.savetxt(f, np.column_stack([np.full(len(conn), _VTK[kind]), conn,
+                                           np.arange(start, start + len(conn))]), fmt="%d")
+            start += len(conn)
         f.write(f"NPOIN= {n}\n")
         np.savetxt(f, np.column_stack([mesh.points, np.arange(n)]), fmt=["%.17g"] * d + ["%d"])
         f.write(f"NMARK= {len(mesh.groups)}\n")

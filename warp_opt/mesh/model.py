@@ -1,10 +1,11 @@
 """The Mesh: fixed topology, replaceable geometry, named boundary groups, periodic pairs.
 
 A :class:`Mesh` holds one block of simplices (triangles in 2D, tetrahedra in 3D),
-positively oriented.  Its :class:`Topology` (adjacency, node-to-cell incidence,
-boundary facets) depends on the cells only, is computed once and shared by every
-mesh made with :meth:`Mesh.with_points`: a morph replaces the geometry, never
-the topology (the meshplex habit).
+positively oriented, or blocks of several cell types (triangles and quads): the engine
+then works on their corner simplices (mesh/cells.py).  Its :class:`Topology` (adjacency,
+node-to-cell incidence, boundary facets) depends on the cells only, is computed once and
+shared by every mesh made with :meth:`Mesh.with_points`: a morph replaces the geometry,
+never the topology (the meshplex habit).
 """
 from __future__ import annotations
 
@@ -14,6 +15,8 @@ from functools import cached_property
 import numpy as np
 
 from warp_opt.errors import InputError, TangledMeshError
+from warp_opt.mesh.cells import SIMPLEX, SPLIT, check_blocks, corner_simplices, faces
+from warp_opt.mesh.cells import orient as orient_blocks
 
 # The facets of a simplex, as local vertex indices, ordered so that for a
 # positively oriented cell each facet's induced orientation points outward.
@@ -93,7 +96,11 @@ class Topology:
       is_boundary : (N,) bool
     """
 
-    def __init__(self, cells: np.ndarray, n_nodes: int):
+    def __init__(self, cells: np.ndarray, n_nodes: int, faces=None):
+        """faces : (facets (F, d), owner (F,), local (F,)) every face of every cell once, with a simplex
+        of ``cells`` holding it and the local index of that simplex's vertex opposite it; default the
+        simplices' own facets (a simplex mesh).  A mixed mesh's cells are its corner simplices, which
+        overlap: its faces are the real cells' (see from_blocks)."""
         cells = np.ascontiguousarray(cells, dtype=np.int64)
         self.cells = cells
         self.n_nodes = int(n_nodes)
@@ -122,7 +129,10 @@ class Topology:
 
         # facets: boundary ones are used by exactly one cell
         loc = _FACETS[self.dim]
-        facets = cells[:, loc].reshape(-1, self.dim)
+        if faces is None:
+            facets = cells[:, loc].reshape(-1, self.dim)
+        else:
+            facets, face_owner, face_local = faces
         key = _row_keys(np.sort(facets, axis=1), self.n_nodes)
         _, inverse, counts = np.unique(key, axis=0, return_inverse=True, return_counts=True)
         inverse = inverse.ravel()
@@ -130,12 +140,16 @@ class Topology:
             raise InputError("mesh is not a manifold: a facet is shared by more than two cells")
         on_boundary = counts[inverse] == 1
         self.boundary_facets = facets[on_boundary]
-        owner = np.repeat(np.arange(len(cells)), len(loc))
+        if faces is None:
+            face_owner = np.repeat(np.arange(len(cells)), len(loc))
+            face_local = np.tile(np.arange(len(loc)), len(cells))
         # interior facets: pairs of (cell, local facet) sharing the same key
         interior = np.flatnonzero(~on_boundary)
         by_key = interior[np.argsort(inverse[interior], kind="stable")]
-        self.facet_pairs = np.stack([owner[by_key[0::2]], owner[by_key[1::2]]], axis=1)
-        self.facet_pair_local = np.stack([by_key[0::2] % len(loc), by_key[1::2] % len(loc)], axis=1)
+        self.facet_pairs = np.stack([face_owner[by_key[0::2]], face_owner[by_key[1::2]]], axis=1)
+        self.facet_pair_local = np.stack([face_local[by_key[0::2]], face_local[by_key[1::2]]], axis=1)
+        # a mixed mesh's cells (from_blocks): None for a simplex mesh
+        self.blocks = self.corner_owner = self.corner_kind = None
         self.boundary_nodes = np.unique(self.boundary_facets)
         self.is_boundary = np.zeros(self.n_nodes, dtype=bool)
         self.is_boundary[self.boundary_nodes] = True
@@ -143,8 +157,25 @@ class Topology:
                      "boundary_facets", "boundary_nodes", "is_boundary"):
             getattr(self, name).setflags(write=False)
 
+    @classmethod
+    def from_blocks(cls, blocks: dict, n_nodes: int, given: dict | None = None) -> Topology:
+        """The topology of a mixed mesh: blocks {cell type: (M, k) int array}, positively oriented;
+        given : the same cells as the file stores them (their vertex order kept for writing).
+
+        ``cells`` are then the corner simplices (mesh/cells.py), ``corner_owner`` (S,) the cell of
+        each (cells numbered block after block), ``corner_kind`` its type's index in cells.TARGET;
+        edges include the diagonals the corners span; the facets are the real cells' faces."""
+        simplices, owner, kind = corner_simplices(blocks)
+        top = cls(simplices, n_nodes, faces=faces(blocks, dim=simplices.shape[1] - 1))
+        top.blocks = {t: np.ascontiguousarray(c, dtype=np.int64) for t, c in (given or blocks).items()}
+        for c in top.blocks.values():
+            c.setflags(write=False)
+        top.corner_owner, top.corner_kind = owner, kind
+        return top
+
     @property
     def n_cells(self) -> int:
+        """The number of simplices the engine works on (a mixed mesh's corner simplices)."""
         return len(self.cells)
 
     @cached_property
@@ -207,10 +238,12 @@ class BoundaryGroup:
 
 
 class Mesh:
-    """A simplex mesh: points, one cell block, named boundary groups, periodic pairs.
+    """A mesh: points, its cells, named boundary groups, periodic pairs.
 
     points : (N, 2|3) float array
-    cells : (M, 3|4) int array (triangles | tetrahedra)
+    cells : (M, 3|4) int array (triangles | tetrahedra), or {cell type: (M, k) int array} blocks
+        (mesh/cells.py: triangles and quads in 2D; tetrahedra, prisms, pyramids in 3D); a mesh
+        of one simplex type is the (M, d+1) case
     groups : {name: BoundaryGroup}; a mesh without named groups gets one group
         ``boundary`` with every boundary facet found from the topology.
     periodic : list of PeriodicPair
@@ -222,17 +255,31 @@ class Mesh:
     gmsh_seconds : wall time gmsh took to generate this mesh, else None;
     meshing_info : dict of the mesher's settings, else None.
 
+    cell_tags : (M,) int array of per-cell tags from the file (Medit's cell references), or None.
+
     Cells are normalised to positive orientation on construction (some files store
-    every simplex with negative volume); an already tangled mesh raises
-    :class:`TangledMeshError` unless ``check=False``.
+    every simplex with negative volume; a mixed mesh keeps its cells as given and orients
+    its corner simplices); an already tangled mesh raises :class:`TangledMeshError` unless
+    ``check=False``.
     """
 
     def __init__(self, points, cells, groups=None, periodic=None, *, topology=None,
-                 check=True, orient=True, blade_nodes=None, gmsh_seconds=None, meshing_info=None):
+                 check=True, orient=True, blade_nodes=None, gmsh_seconds=None, meshing_info=None,
+                 cell_tags=None):
         points = np.ascontiguousarray(points, dtype=np.float64)
-        cells = np.asarray(cells)
         if points.ndim != 2 or points.shape[1] not in (2, 3):
             raise InputError(f"points must be an (N, 2) or (N, 3) array, got shape {points.shape}")
+        self.blade_nodes = None if blade_nodes is None else np.asarray(blade_nodes, dtype=np.int64)
+        self.gmsh_seconds = None if gmsh_seconds is None else float(gmsh_seconds)
+        self.meshing_info = meshing_info
+        if isinstance(cells, dict):
+            blocks = {t: np.asarray(c, dtype=np.int64) for t, c in cells.items() if len(c)}
+            check_blocks(blocks, points.shape[1])
+            if list(blocks) != [SIMPLEX[points.shape[1]]]:
+                self._init_mixed(points, blocks, groups, periodic, topology, check, orient, cell_tags)
+                return
+            cells = blocks[SIMPLEX[points.shape[1]]]
+        cells = np.asarray(cells)
         if cells.ndim != 2 or cells.shape[1] != points.shape[1] + 1:
             raise InputError(
                 f"cells must be an (M, {points.shape[1] + 1}) array of simplices for "
@@ -254,13 +301,34 @@ class Mesh:
                 cells[neg, -2:] = cells[neg, -1:-3:-1]
         self.points = points
         self.topology = topology if topology is not None else Topology(cells, len(points))
+        self._finish(groups, periodic, check, cell_tags)
+
+    def _init_mixed(self, points, blocks, groups, periodic, topology, check, orient, cell_tags):
+        """A mesh of several cell types, or of cells that are no simplices (quads, prisms, pyramids)."""
+        n = len(points)
+        for t, c in blocks.items():
+            if c.size and (c.min() < 0 or c.max() >= n):
+                raise InputError("cells refer to nodes that do not exist")
+        if not np.all(np.isfinite(points)):
+            bad = int(np.flatnonzero(~np.isfinite(points).all(axis=1))[0])
+            raise InputError(f"non-finite coordinates (first at node {bad})")
+        if topology is None:
+            # the cells as stored are kept for writing (a zero motion writes the file's cells back);
+            # the engine's corner simplices come from positively oriented copies
+            topology = Topology.from_blocks(orient_blocks(points, blocks) if orient else blocks, n, given=blocks)
+        self.points = points
+        self.topology = topology
+        self._finish(groups, periodic, check, cell_tags)
+
+    def _finish(self, groups, periodic, check, cell_tags):
         self.groups: dict[str, BoundaryGroup] = dict(groups or {})
         self.periodic: list[PeriodicPair] = list(periodic or [])
+        # per-cell integer tags kept from the file (Medit's cell references), or None
+        self.cell_tags = None if cell_tags is None else np.asarray(cell_tags, dtype=np.int64)
+        if self.cell_tags is not None and len(self.cell_tags) != self.n_cells:
+            raise InputError(f"cell_tags must have one entry per cell ({self.n_cells}), got {len(self.cell_tags)}")
         if not self.groups:
             self.groups["boundary"] = BoundaryGroup("boundary", self.topology.boundary_facets)
-        self.blade_nodes = None if blade_nodes is None else np.asarray(blade_nodes, dtype=np.int64)
-        self.gmsh_seconds = None if gmsh_seconds is None else float(gmsh_seconds)
-        self.meshing_info = meshing_info
         if check:
             self.check_valid()
 
@@ -270,8 +338,8 @@ class Mesh:
         points = np.ascontiguousarray(points, dtype=np.float64)
         if points.shape != self.points.shape:
             raise InputError(f"points must have shape {self.points.shape}, got {points.shape}")
-        return Mesh(points, self.topology.cells, self.groups, self.periodic,
-                    topology=self.topology, check=False, **self.metadata())
+        return Mesh(points, self.blocks if self.is_mixed else self.topology.cells, self.groups, self.periodic,
+                    topology=self.topology, check=False, cell_tags=self.cell_tags, **self.metadata())
 
     def metadata(self) -> dict:
         """The optional metadata, as keyword arguments of the constructor."""
@@ -281,7 +349,44 @@ class Mesh:
     # -- convenience --------------------------------------------------------------
     @property
     def cells(self) -> np.ndarray:
+        """(S, d+1) the simplices the morph engine works on: the cells of a simplex mesh, a mixed
+        mesh's corner simplices (mesh/cells.py); the cells themselves are :attr:`blocks`."""
         return self.topology.cells
+
+    @property
+    def is_mixed(self) -> bool:
+        """True when some cells are no simplices (the engine then sees their corner simplices)."""
+        return self.topology.blocks is not None
+
+    @property
+    def blocks(self) -> dict:
+        """{cell type: (M, k) int array}: the cells, block after block (meshio's type names); a mixed
+        mesh's in the vertex order its file gave (the engine's corners are oriented positively)."""
+        if self.topology.blocks is not None:
+            return self.topology.blocks
+        return {SIMPLEX[self.dim]: self.topology.cells}
+
+    def cell_types(self) -> dict:
+        """{cell type: count}."""
+        return {t: len(c) for t, c in self.blocks.items()}
+
+    def cell_centroids(self) -> np.ndarray:
+        """(M, d) the mean of each cell's nodes, cells in block order."""
+        return np.concatenate([self.points[c].mean(axis=1) for c in self.blocks.values()])
+
+    def triangulation(self) -> tuple[np.ndarray, np.ndarray]:
+        """(simplices (T, d+1), cell (T,)): the cells split into simplices that tile the domain once
+        (a quad into two triangles along its diagonal 0-2), for drawing a mesh coloured per cell; a
+        simplex mesh's cells as they are."""
+        if not self.is_mixed:
+            return self.cells, np.arange(self.n_cells)
+        out, owner, start = [], [], 0
+        for t, c in self.blocks.items():
+            parts = SPLIT[t]
+            out.append(c[:, parts].reshape(-1, parts.shape[1]))
+            owner.append(np.repeat(np.arange(start, start + len(c)), len(parts)))
+            start += len(c)
+        return np.concatenate(out), np.concatenate(owner)
 
     @property
     def dim(self) -> int:
@@ -293,6 +398,8 @@ class Mesh:
 
     @property
     def n_cells(self) -> int:
+        if self.topology.blocks is not None:
+            return sum(len(c) for c in self.topology.blocks.values())
         return len(self.topology.cells)
 
     def group(self, name: str) -> BoundaryGroup:
@@ -336,6 +443,7 @@ class Mesh:
         return np.linalg.norm(self.points[e[:, 1]] - self.points[e[:, 0]], axis=1)
 
     def __repr__(self) -> str:
-        kind = "triangles" if self.dim == 2 else "tetrahedra"
-        return (f"Mesh({self.n_nodes} nodes, {self.n_cells} {kind}, groups="
+        kind = ", ".join(f"{n} {t}" for t, n in self.cell_types().items()) if self.is_mixed else \
+            f"{self.n_cells} {'triangles' if self.dim == 2 else 'tetrahedra'}"
+        return (f"Mesh({self.n_nodes} nodes, {kind}, groups="
                 f"{sorted(self.groups)}, periodic={len(self.periodic)})")

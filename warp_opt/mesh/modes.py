@@ -20,23 +20,38 @@ from warp_opt.mesh.model import Mesh, PeriodicPair
 MODES = ("fixed", "free-periodic", "free-all")
 
 
-def pair_by_translation(mesh: Mesh, name_a: str, name_b: str, rtol: float = 1e-8) -> PeriodicPair:
-    """Match the nodes of two groups that are translated copies of each other."""
+def pair_by_translation(mesh: Mesh, name_a: str, name_b: str, rtol: float = 1e-6) -> PeriodicPair:
+    """Match the nodes of two groups that are translated copies of each other.
+
+    The translation is found from the nodes (the shift between the groups' lowest corners, then the
+    mean over the matched pairs); nodes match within ``rtol`` of its length, since files print
+    coordinates to a few digits.  The pair is returned as matched: :func:`snap_pair` makes it exact."""
     a, b = mesh.group(name_a).nodes, mesh.group(name_b).nodes
     if len(a) != len(b):
         raise InputError(f"groups '{name_a}' ({len(a)} nodes) and '{name_b}' ({len(b)} nodes) "
                          "cannot be periodic: different node counts")
     pa, pb = mesh.points[a], mesh.points[b]
     shift = pb.min(axis=0) - pa.min(axis=0)
-    scale = np.ptp(mesh.points, axis=0).max()
+    length = float(np.linalg.norm(shift))
+    if length == 0:
+        raise InputError(f"groups '{name_a}' and '{name_b}' cannot be periodic: they coincide")
     dist, idx = cKDTree(pb).query(pa + shift)
-    if dist.max() > rtol * scale:
+    if dist.max() > rtol * length or len(np.unique(idx)) != len(idx):
         raise InputError(f"groups '{name_a}' and '{name_b}' are not translated copies of each other "
-                         f"(worst mismatch {dist.max():.3g})")
+                         f"(worst mismatch {dist.max():.3g}, more than {rtol:g} of the translation's length)")
     lower, upper = a, b[idx]
-    if np.dot(shift, shift) > 0 and shift[np.argmax(np.abs(shift))] < 0:
+    if shift[np.argmax(np.abs(shift))] < 0:
         lower, upper, shift, name_a, name_b = upper, lower, -shift, name_b, name_a
     return PeriodicPair(lower, upper, (mesh.points[upper] - mesh.points[lower]).mean(axis=0), name_a, name_b)
+
+
+def snap_pair(mesh: Mesh, pair: PeriodicPair) -> None:
+    """Move the pair's upper nodes onto lower + translation exactly (in place): the base mesh is then
+    periodic to the last bit, so every morph of it is (by at most rtol of the translation for a file
+    printed to a few digits).  A node of both sides (a corner on two pairs) is left where it is."""
+    both = np.isin(pair.upper, pair.lower)
+    up, lo = pair.upper[~both], pair.lower[~both]
+    mesh.points[up] = mesh.points[lo] + pair.translation
 
 
 def _periodic_group_names(mesh: Mesh) -> list[str]:
@@ -59,6 +74,7 @@ def treatment_for_mode(mesh: Mesh, mode: str = "fixed", periodic=None) -> Treatm
         raise InputError(f"unknown mode '{mode}' (choose from {', '.join(MODES)})")
     if periodic:
         mesh.periodic = [pair_by_translation(mesh, *periodic)]
+        snap_pair(mesh, mesh.periodic[0])
     if mode == "fixed":
         return Treatment()
     names = _periodic_group_names(mesh)

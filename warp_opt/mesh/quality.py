@@ -91,6 +91,11 @@ class QualityStats:
     below: int          # cells with quality below min_quality (inverted included)
     min_quality: float
     n_cells: int
+    relative_mean: float = 1.0     # the mean ratio of T = A A0^-1 (1: every cell kept its base shape)
+    relative_min: float = 1.0
+    stretched: int = 0             # cells whose base quality is below min_quality (judged relatively)
+    stretched_below: int = 0       # ... of them below min_relative_quality (inverted included)
+    min_relative_quality: float = 0.2
 
     @property
     def valid(self) -> bool:
@@ -107,6 +112,47 @@ def quality_stats(q: np.ndarray, min_quality: float = 0.01) -> QualityStats:
         mean=float(q.mean()), std=float(q.std()), min=float(q.min()), max=float(q.max()),
         inverted=int(np.count_nonzero(q <= 0.0)), below=int(np.count_nonzero(q < min_quality)),
         min_quality=float(min_quality), n_cells=len(q))
+
+
+def judge(q: np.ndarray, relative: np.ndarray, stretched: np.ndarray, min_quality: float = 0.01,
+          min_relative_quality: float = 0.2) -> QualityStats:
+    """The validity rule, each cell against its own base shape (Knupp's target matrices, Mesquite's TMP).
+
+    q : (M,) quality; relative : (M,) mean ratio of T = A A0^-1 (A0 the cell's base Jacobian);
+    stretched : (M,) bool, the cells whose *base* quality is below ``min_quality``.  A cell that is
+    not stretched must be at least ``min_quality``, as :func:`quality_stats` asks; a stretched one
+    (a wall-layer cell, legitimately thin) must keep a relative quality of at least
+    ``min_relative_quality``, so the base mesh is valid as it is.  No cell may be inverted.  Without
+    stretched cells this is exactly :func:`quality_stats` (with the relative numbers added)."""
+    q = np.asarray(q, dtype=float)
+    relative = np.asarray(relative, dtype=float)
+    stretched = np.asarray(stretched, dtype=bool)
+    fails = np.where(stretched, relative < min_relative_quality, q < min_quality) | (q <= 0.0)
+    return QualityStats(
+        mean=float(q.mean()), std=float(q.std()), min=float(q.min()), max=float(q.max()),
+        inverted=int(np.count_nonzero(q <= 0.0)), below=int(np.count_nonzero(fails)),
+        min_quality=float(min_quality), n_cells=len(q),
+        relative_mean=float(relative.mean()), relative_min=float(relative.min()),
+        stretched=int(np.count_nonzero(stretched)), stretched_below=int(np.count_nonzero(fails & stretched)),
+        min_relative_quality=float(min_relative_quality))
+
+
+def relative_mean_ratio(points: np.ndarray, base_points: np.ndarray, cells: np.ndarray) -> np.ndarray:
+    """Mean ratio of T = A A0^-1 of each simplex (A on points, A0 on base_points): d det(T)^(2/d) /
+    |T|_F^2, signed.  1 for a cell that kept its base shape (moved rigidly, or scaled), whatever that
+    shape is; the reference numpy form of morph.kernels.relative_qualities.
+
+    points, base_points : (N, d) float arrays; cells : (M, d+1) int array -> (M,) float array."""
+    def jac(p):
+        q = p[cells]
+        return np.swapaxes(q[:, 1:, :] - q[:, :1, :], 1, 2)
+    t = jac(points) @ np.linalg.inv(jac(base_points))
+    d = points.shape[1]
+    det = np.linalg.det(t)
+    fro2 = np.einsum("mij,mij->m", t, t)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        q = d * np.sign(det) * np.abs(det) ** (2.0 / d) / fro2
+    return np.where(fro2 > 0, q, 0.0)
 
 
 def histogram(q: np.ndarray, bins: int = 20) -> tuple[np.ndarray, np.ndarray]:

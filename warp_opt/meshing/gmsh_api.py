@@ -162,6 +162,23 @@ def simplices(gmsh, dim: int, tag: int) -> np.ndarray:
     return np.concatenate(out) if out else np.zeros((0, dim + 1), dtype=np.int64)
 
 
+# gmsh's linear element types that a mesh may hold (a boundary layer of quads: 3; of prisms: 6)
+_CELL_NAME = {2: "triangle", 3: "quad", 4: "tetra", 6: "wedge", 7: "pyramid"}
+_CELL_SIZE = {2: 3, 3: 4, 4: 4, 6: 6, 7: 5}
+
+
+def cells_by_type(gmsh, dim: int, tags) -> dict:
+    """{cell type: (M, k) node tags} of the linear cells of the entities ``tags`` of dimension dim."""
+    out: dict = {}
+    for tag in tags:
+        types, _, nodes = gmsh.model.mesh.getElements(dim, tag)
+        for t, n in zip(types, nodes):
+            if t not in _CELL_NAME:
+                raise GeometryError(f"gmsh made elements of type {t} on entity ({dim}, {tag})")
+            out.setdefault(_CELL_NAME[t], []).append(np.asarray(n, dtype=np.int64).reshape(-1, _CELL_SIZE[t]))
+    return {k: np.concatenate(v) for k, v in out.items()}
+
+
 def periodic_node_pairs(gmsh, dim: int, upper_tags) -> tuple[np.ndarray, np.ndarray]:
     """(lower, upper) node tags of the periodic entities ``upper_tags`` and their closure.
 
@@ -200,11 +217,12 @@ def to_mesh(gmsh, dim: int, volume_tags, group_tags: dict, periodic=None,
     coords = np.asarray(coords, dtype=np.float64).reshape(-1, 3)
     xyz = np.zeros((tags.max() + 1, 3))
     xyz[tags] = coords
-    cells = np.concatenate([simplices(gmsh, dim, t) for t in volume_tags])
-    if len(cells) == 0:
+    blocks = cells_by_type(gmsh, dim, volume_tags)
+    if not blocks:
         raise GeometryError("gmsh produced no elements")
     used = np.zeros(len(xyz), dtype=bool)
-    used[cells.ravel()] = True
+    for conn in blocks.values():
+        used[conn.ravel()] = True
     first = np.asarray(first_nodes if first_nodes is not None else [], dtype=np.int64)
     if len(first) and not used[first].all():
         raise GeometryError("some prescribed boundary nodes are not used by any element")
@@ -242,7 +260,10 @@ def to_mesh(gmsh, dim: int, volume_tags, group_tags: dict, periodic=None,
         order = np.argsort(low, kind="stable")
         pairs.append(PeriodicPair(low[order], up[order], translation, lower_name, upper_name))
 
-    mesh = Mesh(points, index[cells], periodic=pairs,
+    # one block of simplices is the plain (M, d+1) array; a boundary layer of quads or prisms makes blocks
+    simplex = _CELL_NAME[_ELEMENT_TYPE[dim]]
+    cells = index[blocks[simplex]] if list(blocks) == [simplex] else {k: index[c] for k, c in blocks.items()}
+    mesh = Mesh(points, cells, periodic=pairs,
                 groups={n: BoundaryGroup(n, f) for n, f in groups.items()})
     mesh.groups = _orient_groups(mesh, groups)
     return mesh

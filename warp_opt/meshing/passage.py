@@ -137,12 +137,64 @@ def _check_inside(contour, lower_xy, pitch, x_inlet, x_outlet) -> None:
             f"(pitch {pitch:.6g} too small, or the periodic curve does not follow the blade)")
 
 
+BOUNDARY_LAYER_KEYS = {"first_height": float, "ratio": float, "thickness": float, "quads": bool}
+
+
+def check_boundary_layer(bl: dict) -> dict:
+    """The boundary-layer settings with their defaults (quads = false), or an InputError."""
+    if not isinstance(bl, dict):
+        raise InputError(f"boundary_layer must be a table {{first_height, ratio, thickness, quads}}, got {bl!r}")
+    unknown = sorted(set(bl) - set(BOUNDARY_LAYER_KEYS))
+    missing = sorted({"first_height", "ratio", "thickness"} - set(bl))
+    if unknown or missing:
+        raise InputError(f"boundary_layer: {'unknown key(s) ' + ', '.join(unknown) if unknown else ''}"
+                         f"{'; ' if unknown and missing else ''}{'missing ' + ', '.join(missing) if missing else ''}"
+                         f" (keys: first_height, ratio, thickness, quads)")
+    out = {"quads": False, **bl}
+    for key in ("first_height", "ratio", "thickness"):
+        v = out[key]
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v <= 0:
+            raise InputError(f"boundary_layer {key} must be a positive number, got {v!r}")
+        out[key] = float(v)
+    if out["ratio"] < 1.0:
+        raise InputError(f"boundary_layer ratio must be at least 1, got {out['ratio']}")
+    if out["first_height"] >= out["thickness"]:
+        raise InputError("boundary_layer first_height must be smaller than its thickness")
+    if not isinstance(out["quads"], bool):
+        raise InputError(f"boundary_layer quads must be true or false, got {out['quads']!r}")
+    return out
+
+
+def sharp_corners(contour: np.ndarray, angle_deg: float = 60.0) -> np.ndarray:
+    """Indices of the contour points where it turns by more than angle_deg (a sharp trailing edge)."""
+    a = contour - np.roll(contour, 1, axis=0)
+    b = np.roll(contour, -1, axis=0) - contour
+    cos = (a * b).sum(axis=1) / (np.linalg.norm(a, axis=1) * np.linalg.norm(b, axis=1))
+    return np.flatnonzero(cos < np.cos(np.radians(angle_deg)))
+
+
+def boundary_layer_field(gmsh, curves, fan_points, bl: dict) -> int:
+    """gmsh's BoundaryLayer field on the curves: the first height, growth ratio and thickness of bl."""
+    f = gmsh.model.mesh.field
+    tag = f.add("BoundaryLayer")
+    f.setNumbers(tag, "CurvesList", list(curves))
+    f.setNumber(tag, "Size", bl["first_height"])
+    f.setNumber(tag, "Ratio", bl["ratio"])
+    f.setNumber(tag, "Thickness", bl["thickness"])
+    f.setNumber(tag, "Quads", int(bl["quads"]))
+    if len(fan_points):
+        f.setNumbers(tag, "FanPointsList", [int(p) for p in fan_points])
+    f.setAsBoundaryLayer(tag)
+    return tag
+
+
 def passage_mesh(contour, pitch: float, *, x_inlet: float, x_outlet: float, camber=None,
                  h_blade: float | None = None, h_far: float | None = None,
                  growth: float = 1.15, size_factor: float = 1.0,
                  periodic_shape: str = "camber", algorithm: str = "frontal-delaunay",
                  smoothing: int = 1, threads: int = 1, seed: int = 1,
-                 options: dict | None = None, write: str | None = None) -> Mesh:
+                 options: dict | None = None, write: str | None = None,
+                 boundary_layer: dict | None = None) -> Mesh:
     """Triangle mesh of one periodic blade passage of a 2D cascade.
 
     contour : (n, 2) float array, the closed blade contour, counter-clockwise,
@@ -173,6 +225,11 @@ def passage_mesh(contour, pitch: float, *, x_inlet: float, x_outlet: float, camb
     options : further gmsh options {name: value}, applied last.
     write : also save gmsh's own file of the mesh there (format from the extension), as
         gmsh writes it: the benchmark morphs such a file through the command line.
+    boundary_layer : {first_height, ratio, thickness, quads}: a wall layer on the blade by gmsh's
+        BoundaryLayer field (first cell height, growth ratio, total thickness; quads: quads in the
+        layer instead of triangles), with a fan of cells at every sharp corner of the contour
+        (turning by more than 60 degrees).  None: no layer.  The blade nodes stay the contour's
+        points and the passage stays node-matched periodic.
 
     Returns a Mesh with groups ``blade``, ``inlet``, ``outlet``,
     ``periodic_lower``, ``periodic_upper`` (facets oriented outward), one
@@ -185,6 +242,8 @@ def passage_mesh(contour, pitch: float, *, x_inlet: float, x_outlet: float, camb
     """
     c = check_contour(contour)
     check_positive(pitch=pitch, h_blade=h_blade, h_far=h_far, size_factor=size_factor)
+    if boundary_layer is not None:
+        boundary_layer = check_boundary_layer(boundary_layer)
     if not (np.isfinite(x_inlet) and np.isfinite(x_outlet)) or x_inlet >= x_outlet:
         raise InputError(f"need x_inlet < x_outlet, got {x_inlet} and {x_outlet}")
     if not growth > 1.0:
@@ -254,6 +313,9 @@ def passage_mesh(contour, pitch: float, *, x_inlet: float, x_outlet: float, camb
         start = time.perf_counter()
         sampling = int(min(50, max(2, math.ceil(2.0 * seg.max() / h0) + 1)))
         threshold_field(gmsh, 1, blade, h0, h1, growth, sampling, plateau=2.0 * h0)
+        if boundary_layer is not None:
+            boundary_layer_field(gmsh, blade, [blade_pts[i] for i in sharp_corners(c)], boundary_layer)
+            info["boundary_layer"] = dict(boundary_layer)
         gmsh.model.mesh.setPeriodic(1, upper, lower, translation_matrix((0.0, pitch, 0.0)))
         gmsh.model.mesh.generate(2)
         seconds = time.perf_counter() - start

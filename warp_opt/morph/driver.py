@@ -21,10 +21,12 @@ from warp_opt.errors import InputError
 from warp_opt.linalg import amg, cholesky
 from warp_opt.linalg.colour import colour_units
 from warp_opt.linalg.factor import Factor
+from warp_opt.mesh import cells as cells_mod
 from warp_opt.mesh.boundary import BoundaryMotion, Translate, Treatment, snap_periodic, snap_to_planes
+from warp_opt.mesh.layers import WallLayer, find_layers
 from warp_opt.mesh.model import Mesh
-from warp_opt.mesh.quality import QualityStats, quality_stats
-from warp_opt.morph.kernels import count_inverted, qualities
+from warp_opt.mesh.quality import QualityStats, judge, quality_stats
+from warp_opt.morph.kernels import count_inverted, qualities, relative_qualities
 from warp_opt.morph.predictor import Predictor
 from warp_opt.morph.repair import repair
 from warp_opt.morph.smoothers import constrained, laplace, smart
@@ -76,6 +78,12 @@ class MorphOptions:
                                     # for the same mesh to 4 digits (docs/generated/cg_tolerance.md)
     snap: bool = True               # snap periodic and sliding nodes exactly after smoothing
     repair: bool = True             # raise cells left just below min_quality (morph/repair.py)
+    min_relative_quality: float = 0.2   # a cell whose base quality is below min_quality (a stretched
+                                    # wall-layer cell) is judged by its quality relative to its own base
+                                    # shape instead (the mean ratio of A A0^-1), docs/viscous.md
+    wall_layer: str = "auto"        # auto: the nodes of wall layers found in the base mesh move with
+                                    # their wall's frames (docs/viscous.md); off: like any other node
+    layer_reach: float = 1.5        # ... the nodes within this many layer thicknesses of the wall
     anchor: bool = True             # subtract the base mesh's own residual: the base is a fixed point
     smooth_region: bool = True      # the first sweep visits the predictor's strained region only
     parallel: bool = True           # constrained: multicolour sweep on all cores (deterministic, but
@@ -88,10 +96,14 @@ class MorphOptions:
             self.omega = 1.5 if self.method == "constrained" and self.check else 1.0
         if self.weights not in ("base", "paper"):
             raise InputError(f"unknown weights '{self.weights}' (base or paper)")
-        for name in ("omega", "tol", "min_quality"):
+        if self.wall_layer not in ("auto", "off"):
+            raise InputError(f"unknown wall_layer '{self.wall_layer}' (auto or off)")
+        for name in ("omega", "tol", "min_quality", "min_relative_quality", "layer_reach"):
             v = getattr(self, name)
             if not (math.isfinite(v) and v >= 0):
                 raise InputError(f"{name} must be a finite non-negative number, got {v}")
+        if self.min_relative_quality > 1:
+            raise InputError(f"min_relative_quality must be at most 1, got {self.min_relative_quality}")
         if not 0 < self.omega <= 2:
             raise InputError(f"omega must be in (0, 2], got {self.omega}")
 
@@ -120,6 +132,10 @@ class MorphReport:
     repair_passes: int = 0
     inverted_history: list = field(default_factory=list)
     method: str = "constrained"
+    cell_types: dict = field(default_factory=dict)       # {cell type: count}
+    relative_quality: dict = field(default_factory=dict)  # {mean, min} of the mean ratio of A A0^-1
+    wall_spacing: dict | None = None     # {min_ratio, max_ratio}: first-cell height at the layered
+                                         # walls' nodes, after over before (None: no wall layer)
 
     def as_dict(self) -> dict:
         return asdict(self)
@@ -222,10 +238,77 @@ class Morpher:
         self.mesh = mesh
         self.treatment = treatment or Treatment()
         self._setups: dict = {}
-        self._setup(np.zeros(0, dtype=np.int64))
-        self.initial_quality = qualities(np.ascontiguousarray(mesh.points, dtype=float), mesh.cells)
+        self.initial_quality = self._quality(np.ascontiguousarray(mesh.points, dtype=float))
         self._initial_stats = quality_stats(self.initial_quality).as_dict()
+        # the relative rule: cells below min_quality in the base mesh (stretched wall-layer cells) are
+        # judged against their own base shape; the smoother and the repair never move their nodes (the
+        # predictor and the wall layer carry them), so they are not pulled toward isotropy
+        layers = find_layers(mesh) if self.options.wall_layer == "auto" else []
+        self.layer = WallLayer(mesh, layers, self.options.layer_reach)
+        # ... and so are the cells of a wall layer (every node bound to the wall or on it), whatever
+        # their base quality: they move with the wall's frames, and a shape change that stretches the
+        # wall stretches them a little; judged absolutely, the layer's cells just above min_quality
+        # (the layer spans 0.001 to 0.5) would fail by a relative change of 1e-3
+        self.stretched = (self.initial_quality < self.options.min_quality) | self._layer_cells()
+        self._frozen = np.unique(self._element_nodes(np.flatnonzero(self.stretched)))
+        self._setup(np.zeros(0, dtype=np.int64))
         self.setup_seconds = time.perf_counter() - t0
+
+    # -- cells: simplices as they are, other cells through their corner simplices ---------
+    def _quality(self, x: np.ndarray) -> np.ndarray:
+        """(M,) quality of every cell: the mean ratio, or for a cell that is no simplex the minimum over
+        its corners of the mean ratio of A W^-1 (mesh/cells.py)."""
+        mesh = self.mesh
+        if not mesh.is_mixed:
+            return qualities(x, mesh.cells)
+        top = mesh.topology
+        return cells_mod.reduce_min(cells_mod.corner_quality(x, mesh.cells, top.corner_kind), top.corner_owner,
+                                    mesh.n_cells)
+
+    def _relative(self, x: np.ndarray) -> np.ndarray:
+        """(M,) relative quality of every cell: the mean ratio of T = A A0^-1, the minimum over corners."""
+        q = relative_qualities(x, self.mesh.points, self.mesh.cells)
+        if not self.mesh.is_mixed:
+            return q
+        top = self.mesh.topology
+        return cells_mod.reduce_min(q, top.corner_owner, self.mesh.n_cells)
+
+    def _layer_cells(self) -> np.ndarray:
+        """(M,) bool: the cells whose every node is bound to a wall layer or lies on its wall."""
+        mesh = self.mesh
+        out = np.zeros(mesh.n_cells, dtype=bool)
+        if len(self.layer.nodes) == 0:
+            return out
+        held = np.zeros(mesh.n_nodes, dtype=bool)
+        held[self.layer.nodes] = True
+        held[self.layer.wall_nodes] = True
+        corner_held = held[mesh.cells].all(axis=1)
+        if not mesh.is_mixed:
+            return corner_held
+        np.logical_and.reduceat(corner_held, np.flatnonzero(np.r_[True, np.diff(mesh.topology.corner_owner) != 0]), out=out)
+        return out
+
+    def _element_nodes(self, elements: np.ndarray) -> np.ndarray:
+        """The nodes of the given cells (their corner simplices' nodes)."""
+        mesh = self.mesh
+        if not mesh.is_mixed:
+            return mesh.cells[elements].ravel()
+        return mesh.cells[np.isin(mesh.topology.corner_owner, elements)].ravel()
+
+    def _stats(self, x: np.ndarray, q: np.ndarray):
+        """(QualityStats, relative quality) of the cells at x by the rule of quality.judge."""
+        rel = self._relative(x)
+        stats = judge(q, rel, self.stretched, self.options.min_quality, self.options.min_relative_quality)
+        return stats, rel
+
+    def _failing(self, x: np.ndarray, margin: float) -> np.ndarray:
+        """The corner simplices of the cells that fail their rule by ``margin`` (for the repair)."""
+        o = self.options
+        q, rel = self._quality(x), self._relative(x)
+        bad = np.where(self.stretched, rel < margin * o.min_relative_quality, q < margin * o.min_quality)
+        if not self.mesh.is_mixed:
+            return bad
+        return bad[self.mesh.topology.corner_owner]
 
     # -- set-up (once per base mesh and set of driven nodes) ------------------------
     def _setup(self, driven: np.ndarray):
@@ -237,7 +320,9 @@ class Morpher:
         key = driven.tobytes()
         if key in self._setups:
             return self._setups[key]
-        node_unit, basis, planes = self.treatment.build(self.mesh, driven)
+        # the wall layer's nodes never move with the smoother or the predictor: they follow their wall
+        held = driven if len(self.layer.nodes) == 0 else np.union1d(driven, self.layer.nodes)
+        node_unit, basis, planes = self.treatment.build(self.mesh, held)
         umap = unit_map(node_unit, basis, self.mesh.dim)
         setup = _SetUp(self._build)
         colours = colour_units(self.mesh.topology, umap.node_unit, *umap.copies)
@@ -263,14 +348,20 @@ class Morpher:
         the units in the mesh's numbering ("units", "arrays") and their weights ("w", "b", "l0")."""
         umap = setup["umap"]
         top = self.mesh.topology
+        basis = umap.basis
+        if len(self._frozen):
+            # the stretched cells' nodes: no allowed direction for the smoothers and the repair
+            frozen = umap.node_unit[self._frozen]
+            basis = basis.copy()
+            basis[frozen[frozen >= 0]] = 0.0
         if key == "layout":
             order = setup["sweep_order"]
-            units = build_units(top, umap.node_unit, umap.basis, order)
+            units = build_units(top, umap.node_unit, basis, order)
             w, b, l0 = self._weights(units, self.mesh.points[order[1]])
             setup["layout"] = {"order": order, "arrays": units.arrays(), "w": w, "b": b, "l0": l0,
                                "colours": (setup["colours"][0], np.arange(umap.n_units, dtype=np.int64))}
         elif key in ("units", "arrays"):
-            units = build_units(top, umap.node_unit, umap.basis)
+            units = build_units(top, umap.node_unit, basis)
             setup.update(units=units, arrays=units.arrays())
         else:
             w, b, l0 = self._weights(setup["units"], self.mesh.points)
@@ -391,6 +482,8 @@ class Morpher:
         o = self.options
         x0 = self.mesh.points
         cells = self.mesh.cells
+        if len(self.layer.nodes):
+            motion = BoundaryMotion(list(motion.motions) + [self.layer])   # after the walls' own motions
         target = motion.positions(x0, 1.0)
         driven = self._driven_nodes(motion, target)
         # only driven nodes that the treatment would otherwise free change the set-up
@@ -435,16 +528,18 @@ class Morpher:
                     snap_to_planes(x, setup["planes"], node_unit)
                 if progress is not None:
                     progress(k / n_sub, f"sub-step {k}/{n_sub} done")
-            q = qualities(x, cells)
-            stats = quality_stats(q, o.min_quality)
+            q = self._quality(x)
+            stats, rel = self._stats(x, q)
             if stats.inverted == 0 and stats.below > 0 and o.repair:
                 # the last cells just below the threshold: a local ascent of their quality
-                repair_passes += repair(x, cells, setup["units"], q, o.min_quality)
+                plain = not self.mesh.is_mixed and not self.stretched.any()
+                repair_passes += repair(x, cells, setup["units"], q, o.min_quality,
+                                        failing=None if plain else self._failing)
                 if o.snap:
                     snap_periodic(x, self.mesh, node_unit)
                     snap_to_planes(x, setup["planes"], node_unit)
-                q = qualities(x, cells)
-                stats = quality_stats(q, o.min_quality)
+                q = self._quality(x)
+                stats, rel = self._stats(x, q)
             if stats.valid or n_sub * 2 > o.max_substeps or len(driven) == 0:
                 break
             n_sub *= 2
@@ -461,7 +556,9 @@ class Morpher:
             below_min_quality=stats.below, iterations=sweeps, substeps=n_sub, attempts=attempts,
             seconds=seconds, setup_seconds=self.setup_seconds, jit_seconds=self.jit_seconds,
             max_free_motion=float(moved[free].max()) if free.any() else 0.0, repair_passes=repair_passes,
-            inverted_history=history, method=o.method)
+            inverted_history=history, method=o.method, cell_types=self.mesh.cell_types(),
+            relative_quality={"mean": float(rel.mean()), "min": float(rel.min())},
+            wall_spacing=self.layer.spacing(x))
         result = MorphResult(self.mesh.with_points(x), report, q)
         result._base_points = x0
         return result
@@ -483,5 +580,10 @@ class Morpher:
         if stats.inverted:
             return (f"{stats.inverted} cells remain inverted after {self.options.max_substeps} "
                     f"sub-steps (the motion folds the mesh where the smoother may not move nodes)")
+        if stats.stretched_below:
+            return (f"{stats.below} cells fail their quality rule: {stats.below - stats.stretched_below} below "
+                    f"min_quality={self.options.min_quality}, {stats.stretched_below} stretched ones below "
+                    f"min_relative_quality={self.options.min_relative_quality} (minimum relative quality "
+                    f"{stats.relative_min:.3g})")
         return (f"{stats.below} cells below min_quality={self.options.min_quality} "
                 f"(minimum quality {stats.min:.3g})")

@@ -389,3 +389,67 @@ def frame_check(n, d, dx, vol0, grad, l2, esum, inv0, q0, s0):
     if guard and qsum < s0:
         return False, inv1, True
     return True, inv1, False
+# additions to warp_opt/morph/kernels.py
+
+@njit(cache=True)
+def relative_quality_of(x, x0, cells, c):
+    """Mean ratio of T = A A0^-1 for cell c (A its edge matrix on x, A0 on the base points x0):
+    d det(T)^(2/d) / |T|_F^2, signed; 1 for a cell that kept its base shape (moved rigidly or
+    scaled).  Independent of the order of the cell's vertices (A P (A0 P)^-1 = A A0^-1)."""
+    d = x.shape[1]
+    v0 = cells[c, 0]
+    if d == 2:
+        a00 = x[cells[c, 1], 0] - x[v0, 0]; a10 = x[cells[c, 1], 1] - x[v0, 1]
+        a01 = x[cells[c, 2], 0] - x[v0, 0]; a11 = x[cells[c, 2], 1] - x[v0, 1]
+        b00 = x0[cells[c, 1], 0] - x0[v0, 0]; b10 = x0[cells[c, 1], 1] - x0[v0, 1]
+        b01 = x0[cells[c, 2], 0] - x0[v0, 0]; b11 = x0[cells[c, 2], 1] - x0[v0, 1]
+        det0 = b00 * b11 - b01 * b10
+        if det0 == 0.0:
+            return 0.0
+        # inverse of A0 = [[b00, b01], [b10, b11]]
+        i00, i01, i10, i11 = b11 / det0, -b01 / det0, -b10 / det0, b00 / det0
+        t00 = a00 * i00 + a01 * i10; t01 = a00 * i01 + a01 * i11
+        t10 = a10 * i00 + a11 * i10; t11 = a10 * i01 + a11 * i11
+        det = t00 * t11 - t01 * t10
+        fro = t00 * t00 + t01 * t01 + t10 * t10 + t11 * t11
+        return 2.0 * det / fro if fro > 0.0 else 0.0
+    a = np.empty((3, 3))
+    b = np.empty((3, 3))
+    for j in range(3):
+        for m in range(3):
+            a[m, j] = x[cells[c, j + 1], m] - x[v0, m]
+            b[m, j] = x0[cells[c, j + 1], m] - x0[v0, m]
+    det0 = (b[0, 0] * (b[1, 1] * b[2, 2] - b[1, 2] * b[2, 1]) - b[0, 1] * (b[1, 0] * b[2, 2] - b[1, 2] * b[2, 0])
+            + b[0, 2] * (b[1, 0] * b[2, 1] - b[1, 1] * b[2, 0]))
+    if det0 == 0.0:
+        return 0.0
+    inv = np.empty((3, 3))
+    inv[0, 0] = (b[1, 1] * b[2, 2] - b[1, 2] * b[2, 1]) / det0
+    inv[0, 1] = (b[0, 2] * b[2, 1] - b[0, 1] * b[2, 2]) / det0
+    inv[0, 2] = (b[0, 1] * b[1, 2] - b[0, 2] * b[1, 1]) / det0
+    inv[1, 0] = (b[1, 2] * b[2, 0] - b[1, 0] * b[2, 2]) / det0
+    inv[1, 1] = (b[0, 0] * b[2, 2] - b[0, 2] * b[2, 0]) / det0
+    inv[1, 2] = (b[0, 2] * b[1, 0] - b[0, 0] * b[1, 2]) / det0
+    inv[2, 0] = (b[1, 0] * b[2, 1] - b[1, 1] * b[2, 0]) / det0
+    inv[2, 1] = (b[0, 1] * b[2, 0] - b[0, 0] * b[2, 1]) / det0
+    inv[2, 2] = (b[0, 0] * b[1, 1] - b[0, 1] * b[1, 0]) / det0
+    t = a @ inv
+    det = (t[0, 0] * (t[1, 1] * t[2, 2] - t[1, 2] * t[2, 1]) - t[0, 1] * (t[1, 0] * t[2, 2] - t[1, 2] * t[2, 0])
+           + t[0, 2] * (t[1, 0] * t[2, 1] - t[1, 1] * t[2, 0]))
+    fro = 0.0
+    for i in range(3):
+        for j in range(3):
+            fro += t[i, j] * t[i, j]
+    if fro <= 0.0:
+        return 0.0
+    s = 1.0 if det >= 0.0 else -1.0
+    return 3.0 * s * abs(det) ** (2.0 / 3.0) / fro
+
+
+@njit(cache=True, parallel=True)
+def relative_qualities(x, x0, cells):
+    """relative_quality_of for every cell, in parallel."""
+    q = np.empty(cells.shape[0])
+    for c in prange(cells.shape[0]):
+        q[c] = relative_quality_of(x, x0, cells, c)
+    return q

@@ -78,17 +78,20 @@ def repair_pass(x, u_ptr, u_nodes, node_unit, ue_ptr, ue_from, ue_to, us_ptr, us
 
 
 def repair(x: np.ndarray, cells: np.ndarray, units, quality: np.ndarray, threshold: float,
-           max_passes: int = 50, margin: float = 1.1) -> int:
+           max_passes: int = 50, margin: float = 1.1, failing=None) -> int:
     """Move the units of cells below ``threshold`` until none is (or no pass helps); returns passes.
 
     The target is ``margin * threshold``, so that a repaired mesh does not sit exactly on
     the threshold (a re-read file or another solver's quality formula differs in the last
-    digits)."""
+    digits).  failing(x, margin) -> (S,) bool: the simplices of ``cells`` that fail their rule,
+    when the rule is not "mean ratio below threshold" (stretched cells judged against their base
+    shape, cells judged through their corners: the morph driver's); their units are the targets,
+    and a unit without an allowed direction (a stretched cell's node) is left where it is."""
     from warp_opt.mesh.quality import mean_ratio
     q = quality
     threshold = margin * threshold
     for n in range(max_passes):
-        bad = np.flatnonzero(q < threshold)
+        bad = np.flatnonzero(failing(x, margin) if failing is not None else q < threshold)
         if len(bad) == 0:
             return n
         nodes = np.unique(cells[bad])
@@ -96,5 +99,6 @@ def repair(x: np.ndarray, cells: np.ndarray, units, quality: np.ndarray, thresho
         targets = targets[targets >= 0].astype(np.int64)
         if len(targets) == 0 or repair_pass(x, *units.arrays(), targets, threshold) == 0:
             return n + 1
-        q = mean_ratio(x, cells)
+        if failing is None:
+            q = mean_ratio(x, cells)
     return max_passes

@@ -1,0 +1,243 @@
+"""Wall layers: the stretched cells a mesher stacks on a wall, found from the mesh alone.
+
+A boundary-layer mesher (gmsh's BoundaryLayer field, an extruded prism layer) builds,
+above each wall node, a *column* of nodes along the wall's normal whose spacing grows
+geometrically.  :func:`find_layers` walks those columns: from each wall node along the
+edge best aligned with the node's normal, then on along the edge best aligned with the
+last step, while the steps stay aligned (cosine >= 0.9) and grow smoothly (ratio 0.8-1.6).
+A boundary group is a layered wall when its median column has at least 3 steps and its
+first cells are stretched (first height <= 0.25 of the wall's median edge): an isotropic
+mesh has no layered wall, so nothing here changes how it is morphed.
+
+:class:`WallLayer` binds the nodes within ``reach`` times the layer's thickness of a
+layered wall to that wall: each is given its foot on the nearest wall facet (a segment
+in 2D) and moves with the rigid motion of the wall's frame at the foot, the motions of
+the facet's nodes' frames blended linearly along it.  A node's frame turns with the
+node's normal.  Under a rigid motion of the wall every bound node moves rigidly with
+it (to rounding); under a shape change a node keeps its offset along the turned
+normal, so its distance to the wall is kept to second order in the wall's bending.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numba import njit
+from scipy.spatial import cKDTree
+
+# a column step continues the column when it is this aligned with the last one ...
+COS_MIN = 0.9
+# ... and its length is within these ratios of the last one's (gmsh's growth ratio is 1.1-1.3)
+GROWTH = (0.8, 1.6)
+MIN_LAYERS = 3
+MAX_FIRST = 0.25       # first height / median wall edge length: the cells are stretched
+
+
+def oriented_facets(mesh, name: str) -> np.ndarray:
+    """The group's facets (2D: segments) oriented as the mesh's outward boundary facets."""
+    f = mesh.groups[name].facets
+    if len(f) == 0 or mesh.dim != 2:
+        return f
+    out = mesh.topology.boundary_facets
+    n = mesh.n_nodes
+    key = set((out[:, 0] * n + out[:, 1]).tolist())
+    flip = np.array([int(a) * n + int(b) not in key for a, b in f])
+    f = f.copy()
+    f[flip] = f[flip][:, ::-1]
+    return f
+
+
+def node_normals(points: np.ndarray, facets: np.ndarray) -> np.ndarray:
+    """(N, 2) unit normals at the facets' nodes (the sum of the adjacent segments' unit
+    normals, normalised; rows of other nodes are nan).  Outward for outward facets."""
+    a, b = points[facets[:, 0]], points[facets[:, 1]]
+    t = b - a
+    n = np.column_stack([t[:, 1], -t[:, 0]])
+    n /= np.linalg.norm(n, axis=1)[:, None]
+    acc = np.zeros_like(points)
+    np.add.at(acc, facets[:, 0], n)
+    np.add.at(acc, facets[:, 1], n)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return acc / np.linalg.norm(acc, axis=1)[:, None]
+
+
+@njit(cache=True)
+def _walk(points, node_ptr, node_adj, is_boundary, starts, directions, cos_min, lo, hi, max_steps):
+    """The column above each wall node starts[i], along directions[i] (unit, into the domain):
+    CSR (ptr, nodes), each column's wall node first.  A compiled loop (in numpy per step, the
+    1 800 columns of 33 layers of a 150 000-node passage took 2.5 s)."""
+    d = points.shape[1]
+    n = starts.shape[0]
+    ptr = np.zeros(n + 1, dtype=np.int64)
+    out = np.empty(n * (max_steps + 1), dtype=np.int64)
+    k = 0
+    dirn = np.empty(d)
+    for i in range(n):
+        cur = starts[i]
+        out[k] = cur
+        k += 1
+        for m in range(d):
+            dirn[m] = directions[i, m]
+        h_prev = -1.0
+        for _ in range(max_steps):
+            best, best_c, best_l = -1, -2.0, 0.0
+            for t in range(node_ptr[cur], node_ptr[cur + 1]):
+                nb = node_adj[t]
+                l2 = 0.0
+                dot = 0.0
+                for m in range(d):
+                    v = points[nb, m] - points[cur, m]
+                    l2 += v * v
+                    dot += v * dirn[m]
+                if l2 <= 0.0:
+                    continue
+                ln = np.sqrt(l2)
+                if dot / ln > best_c:
+                    best, best_c, best_l = nb, dot / ln, ln
+            if best < 0 or best_c < cos_min or is_boundary[best]:
+                break
+            if h_prev > 0.0 and not (lo < best_l / h_prev < hi):
+                break
+            for m in range(d):
+                dirn[m] = (points[best, m] - points[cur, m]) / best_l
+            cur = best
+            h_prev = best_l
+            out[k] = cur
+            k += 1
+        ptr[i + 1] = k
+    return ptr, out[:k]
+
+
+@dataclass
+class Layer:
+    """One layered wall: its group, oriented facets, wall nodes and the column above each."""
+
+    group: str
+    facets: np.ndarray          # (F, d) oriented outward
+    wall: np.ndarray            # (W,) wall nodes
+    first: np.ndarray           # (W,) first column node above each (-1: none)
+    columns: list               # node lists, wall node first
+    thickness: float            # 90th percentile of the column heights
+
+    @property
+    def n_layers(self) -> int:
+        return int(np.median([len(c) - 1 for c in self.columns]))
+
+
+def find_layers(mesh, groups=None) -> list[Layer]:
+    """The layered walls among ``groups`` (default every boundary group; periodic sides never).
+    2D meshes only for now: a 3D mesh has no layered wall."""
+    if mesh.dim != 2:
+        return []
+    top = mesh.topology
+    x = mesh.points
+    periodic = set()
+    for p in mesh.periodic:
+        periodic.update([p.lower_name, p.upper_name])
+    out = []
+    for name in (groups if groups is not None else list(mesh.groups)):
+        if name in periodic:
+            continue
+        facets = oriented_facets(mesh, name)
+        if len(facets) < 2:
+            continue
+        wall = np.unique(facets)
+        nrm = -node_normals(x, facets)[wall]            # into the domain
+        ok = np.isfinite(nrm).all(axis=1)
+        wall = wall[ok]
+        edge = np.median(np.linalg.norm(x[facets[:, 1]] - x[facets[:, 0]], axis=1))
+        ptr, flat = _walk(x, top.node_ptr, top.node_adj, top.is_boundary, wall, nrm[ok], COS_MIN,
+                          GROWTH[0], GROWTH[1], 1000)
+        cols = np.split(flat, ptr[1:-1])
+        steps = np.array([len(c) - 1 for c in cols])
+        if np.median(steps) < MIN_LAYERS:
+            continue
+        first = np.array([c[1] if len(c) > 1 else -1 for c in cols])
+        h1 = np.linalg.norm(x[first[first >= 0]] - x[wall[first >= 0]], axis=1)
+        if np.median(h1) > MAX_FIRST * edge:
+            continue
+        heights = np.array([np.linalg.norm(x[c[-1]] - x[c[0]]) for c in cols])
+        out.append(Layer(name, facets, wall, first, cols, float(np.percentile(heights, 90))))
+    return out
+
+
+def first_heights(points: np.ndarray, layers: list[Layer]) -> np.ndarray:
+    """First-cell height at every layered wall node: its distance to the first node above it."""
+    h = [np.linalg.norm(points[L.first[L.first >= 0]] - points[L.wall[L.first >= 0]], axis=1) for L in layers]
+    return np.concatenate(h) if h else np.zeros(0)
+
+
+def segment_feet(p: np.ndarray, a: np.ndarray, b: np.ndarray, candidates: int = 8):
+    """For points p (K, 2), the nearest of the segments a -> b: (segment, parameter in [0, 1], distance)."""
+    mid = 0.5 * (a + b)
+    k = min(candidates, len(a))
+    _, near = cKDTree(mid).query(p, k=k)
+    near = near.reshape(len(p), k)
+    ab = b[near] - a[near]
+    l2 = (ab * ab).sum(axis=2)
+    t = np.clip(((p[:, None, :] - a[near]) * ab).sum(axis=2) / np.where(l2 > 0, l2, 1.0), 0.0, 1.0)
+    d = np.linalg.norm(p[:, None, :] - (a[near] + t[..., None] * ab), axis=2)
+    j = d.argmin(axis=1)
+    r = np.arange(len(p))
+    return near[r, j], t[r, j], d[r, j]
+
+
+class WallLayer:
+    """The nodes bound to the layered walls and how they follow them (a motion: ``apply``, ``nodes``).
+
+    reach : bind nodes within reach * thickness of their wall (the layer's top, and the first
+    cells above it, whose height the layer's last cells set)."""
+
+    def __init__(self, mesh, layers: list[Layer], reach: float = 1.5):
+        self.layers = layers
+        self.x0 = mesh.points
+        self.mesh = mesh
+        self.wall_nodes = np.unique(np.concatenate([L.wall for L in layers])) if layers else np.zeros(0, np.int64)
+        if not layers:
+            self.nodes = np.zeros(0, dtype=np.int64)
+            return
+        facets = np.concatenate([L.facets for L in layers])
+        reach_of = np.concatenate([np.full(len(L.facets), reach * L.thickness) for L in layers])
+        self.facets = facets
+        x = mesh.points
+        a, b = x[facets[:, 0]], x[facets[:, 1]]
+        # only the nodes near a wall are candidates: within the largest reach of a facet's midpoint,
+        # plus half the longest facet (most of a 150 000-node passage is far from its blade)
+        far = reach_of.max() + 0.5 * np.linalg.norm(b - a, axis=1).max()
+        free = np.flatnonzero(~mesh.topology.is_boundary)
+        near, _ = cKDTree(0.5 * (a + b)).query(x[free], k=1, distance_upper_bound=far)
+        free = free[np.isfinite(near)]
+        seg, t, d = segment_feet(x[free], a, b)
+        bind = d <= reach_of[seg]
+        self.nodes = free[bind]
+        self.seg, self.t = seg[bind], t[bind]
+        self.n0 = node_normals(x, facets)
+
+    def apply(self, x: np.ndarray, t: float) -> None:
+        """Put the bound nodes where their walls' frames take them (x: the walls already moved)."""
+        if len(self.nodes) == 0:
+            return
+        n1 = node_normals(x, self.facets)
+        n0 = self.n0
+        fa, fb = self.facets[self.seg, 0], self.facets[self.seg, 1]
+        p0 = self.x0[self.nodes]
+        move = np.zeros_like(p0)
+        for f, w in ((fa, 1.0 - self.t), (fb, self.t)):
+            # the rotation R turning the node's base normal n0 into its current one n1, as R - I from
+            # d = n1 - n0 (cos - 1 = -|d|^2 / 2, sin = n0 x d): a wall that did not move gives exactly
+            # zero, so its layer stays bit for bit
+            d = n1[f] - n0[f]
+            cm1 = -0.5 * (d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1])
+            s = n0[f, 0] * d[:, 1] - n0[f, 1] * d[:, 0]
+            r = p0 - self.x0[f]
+            move[:, 0] += w * (cm1 * r[:, 0] - s * r[:, 1] + x[f, 0] - self.x0[f, 0])
+            move[:, 1] += w * (s * r[:, 0] + cm1 * r[:, 1] + x[f, 1] - self.x0[f, 1])
+        out = p0 + move
+        x[self.nodes] = out
+
+    def spacing(self, points: np.ndarray) -> dict | None:
+        """{min_ratio, max_ratio} of the first-cell heights at the wall nodes after / before."""
+        if not self.layers:
+            return None
+        r = first_heights(points, self.layers) / first_heights(self.x0, self.layers)
+        return {"min_ratio": float(r.min()), "max_ratio": float(r.max())}
