@@ -131,6 +131,7 @@ def test_problem_keywords(case):
         CascadeProblem(case, n_obj=3)
 
 
+@pytest.mark.slow
 def test_the_python_api_example_runs(case, tmp_path):
     out = tmp_path / "example"
     run = subprocess.run([sys.executable, str(ROOT / "docs" / "examples" / "python_api.py"), "--case", str(case),

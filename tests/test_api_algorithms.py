@@ -27,6 +27,7 @@ def _rows(directory) -> dict:
         con.close()
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", list(ALGORITHMS))
 def test_interrupted_and_resumed_runs_end_bit_for_bit(cases, tmp_path, monkeypatch, name):
     case = cases[ALGORITHMS[name][0]]

@@ -30,6 +30,7 @@ def _generations(text: str) -> list[int]:
     return [int(m.group(1)) for m in GENERATION.finditer(text)]
 
 
+@pytest.mark.slow
 def test_a_batch_run_logs_one_line_per_generation(case, tmp_path):
     out = tmp_path / "run"
     run = subprocess.run([sys.executable, "-m", "warp_opt.cli", "optimize", str(case), "--pop", "5", "--gen", "3",
