@@ -138,3 +138,34 @@ def test_the_library_logs_and_never_prints():
     assert offenders == {}
     for name in ("optimize/loop.py", "optimize/callback.py", "optimize/parallel.py", "io/cgns.py"):
         assert "logging.getLogger(__name__)" in (ROOT / "warp_opt" / name).read_text()
+
+
+@pytest.mark.slow
+def test_on_a_terminal_a_progress_bar_with_the_rate_and_the_time_left(case, tmp_path):
+    import fcntl
+    import os
+    import pty
+    import struct
+    import termios
+    primary, secondary = pty.openpty()
+    fcntl.ioctl(secondary, termios.TIOCSWINSZ, struct.pack("HHHH", 40, 200, 0, 0))   # wide: every column shown
+    proc = subprocess.Popen([sys.executable, "-m", "warp_opt.cli", "optimize", str(case), "--pop", "4", "--gen", "2",
+                             "--out", str(tmp_path / "run")], cwd=ROOT, stdin=secondary, stdout=secondary,
+                            stderr=secondary, env={**os.environ, "TERM": "xterm"})
+    os.close(secondary)
+    chunks = []
+    while True:
+        try:
+            data = os.read(primary, 65536)
+        except OSError:            # the other side closed
+            break
+        if not data:
+            break
+        chunks.append(data)
+    os.close(primary)
+    assert proc.wait(timeout=300) == 0
+    text = re.sub(r"\x1b\[[0-9;?]*[A-Za-z]", "", b"".join(chunks).decode("utf-8", "replace"))
+    assert "optimize logs" in text and "100%" in text and "left" in text
+    assert re.search(r"generation 2 · 8 evaluations · \d+\.\d\d/s", text)
+    assert not GENERATION.search(text)                       # the bar, not the log lines
+    assert _generations((tmp_path / "run" / "run.log").read_text()) == [1, 2]
