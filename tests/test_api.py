@@ -145,3 +145,20 @@ def test_the_python_api_example_runs(case, tmp_path):
     from warp_opt import read_mesh
     morphed = read_mesh(out / "rotated.cgns")
     assert morphed.n_nodes > 0 and {"blade", "periodic_lower", "periodic_upper"} <= set(morphed.groups)
+
+
+def test_minimize_moead_on_the_penalised_problem_stores_the_problems_own_values(case, tmp_path):
+    from pymoo.algorithms.moo.moead import ParallelMOEAD
+    from pymoo.util.ref_dirs import get_reference_directions
+
+    from warp_opt.optimize.algorithms import PenalisedConstraints
+    problem = CascadeProblem(case)
+    ref_dirs = get_reference_directions("energy", 2, n_points=4, seed=1)
+    res = minimize(PenalisedConstraints(problem, penalty=1e3), ParallelMOEAD(ref_dirs, n_neighbors=3), ("n_gen", 2),
+                   seed=1, callback=RunStore(tmp_path / "moead"))
+    rows = _rows(tmp_path / "moead")
+    assert len(rows) == res.algorithm.evaluator.n_eval == 8
+    penalised = {json.dumps(ind.X.tolist()): ind.F for ind in res.pop}
+    stored = {x: np.array(json.loads(f)) for _, _, x, f in rows}
+    for x, f in penalised.items():       # the store holds F without the penalty: F + 1e3 * violation
+        assert np.all(f >= stored[x]) and (np.array_equal(f, stored[x]) or np.all(f - stored[x] > 0))

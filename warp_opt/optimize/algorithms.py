@@ -219,10 +219,21 @@ def _penalty(weight: float):
 class PenalisedConstraints(ConstraintsAsPenalty):
     """pymoo's ConstraintsAsPenalty (F + penalty * constraint violation) for several objectives
     too: pymoo's own reshapes the (N,) violation to F's (N, m), which fails for m > 1.  The
-    unpenalised F and G stay in ``__F__`` and ``__G__``."""
+    unpenalised F and G stay in ``__F__`` and ``__G__``.  ``PenalisedConstraints(problem,
+    penalty=1e3)`` lets pymoo's MOEA/D run a CascadeProblem under ``minimize``."""
 
     def do(self, X, return_values_of, *args, **kwargs):
-        out = self.__object__.do(X, return_values_of, *args, **kwargs)
+        problem = self.__object__
+        # a RunStore found by evaluate() sits on this wrapper; the wrapped problem's runner stores
+        store = self.__dict__.get("run_store")
+        lend = store is not None and getattr(problem, "run_store", None) is None
+        if lend:
+            problem.run_store = store
+        try:
+            out = problem.do(X, return_values_of, *args, **kwargs)
+        finally:
+            if lend:
+                problem.run_store = None
         F, G, H = from_dict(out, "F", "G", "H")
         out["__F__"], out["__G__"], out["__H__"] = F, G, H
         out["F"] = F + self.penalty * np.reshape(calc_cv(G=G, H=H), (len(F), 1))
