@@ -162,3 +162,12 @@ def test_minimize_moead_on_the_penalised_problem_stores_the_problems_own_values(
     stored = {x: np.array(json.loads(f)) for _, _, x, f in rows}
     for x, f in penalised.items():       # the store holds F without the penalty: F + 1e3 * violation
         assert np.all(f >= stored[x]) and (np.array_equal(f, stored[x]) or np.all(f - stored[x] > 0))
+
+
+def test_a_sweep_stores_every_sample_with_pymoos_runner(case, tmp_path):
+    from warp_opt.optimize.store import ResultStore
+    from warp_opt.optimize.sweep import run_sweep
+    with ResultStore(tmp_path / "sweep") as store:
+        result = run_sweep(CascadeProblem(case), 5, seed=1, store=store)
+        assert store.count() == 5 == len(result.records)
+        assert [r["x"] for r in store.records()] == [[float(v) for v in x] for x in result.X]

@@ -30,11 +30,9 @@ from pathlib import Path
 
 import numpy as np
 from pymoo.core.callback import Callback
-from pymoo.core.problem import LoopedElementwiseEvaluation
-from pymoo.parallelization.dask import DaskParallelization
 
 from warp_opt.errors import InputError
-from warp_opt.optimize.parallel import DaskRunner, LocalRunner
+from warp_opt.optimize.parallel import bookkeeping_runner
 from warp_opt.optimize.store import DATABASE, ResultStore
 
 logger = logging.getLogger(__name__)
@@ -172,14 +170,8 @@ class _StoringRunner:
         def on_result(_generation, index, x, out, replayed):
             rs._on_result(generation, offset + index, x, out, replayed)
 
-        inner = self.inner
-        if hasattr(inner, "begin"):                # warp-opt's runners
-            runner = inner
-        elif type(inner) is LoopedElementwiseEvaluation:
-            runner = LocalRunner()
-        elif type(inner) is DaskParallelization:
-            runner = DaskRunner(inner.client)
-        else:
+        runner = bookkeeping_runner(self.inner)
+        if runner is None:
             return self._whole_batch(f, X, generation, replay, on_result)
         runner.begin(generation, replay, on_result)
         try:

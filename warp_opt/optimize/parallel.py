@@ -126,6 +126,19 @@ class DaskRunner(_Bookkeeping, DaskParallelization):
         return outs
 
 
+def bookkeeping_runner(runner):
+    """``runner`` if it reports each evaluation as it completes (one of the runners here), the
+    equivalent runner here for pymoo's looped and Dask runners, else None (a runner that only
+    returns whole batches)."""
+    if hasattr(runner, "begin"):
+        return runner
+    if type(runner) is LoopedElementwiseEvaluation:
+        return LocalRunner()
+    if type(runner) is DaskParallelization:
+        return DaskRunner(runner.client)
+    return None
+
+
 def _evaluate_chunk(f, xs) -> list:
     """On a worker: evaluate a few designs in order."""
     return [f(x) for x in xs]
@@ -151,6 +164,7 @@ def make_runner(workers: int = 1, scheduler: str | None = None):
             client = Client(scheduler, timeout="10s")
         except (OSError, TimeoutError) as e:
             raise InputError(f"cannot connect to the Dask scheduler at {scheduler}: {e}") from None
+        logger.info("Dask: the cluster at %s, dashboard at %s", scheduler, client.dashboard_link)
         logger.info("Dask: the cluster at %s, dashboard at %s", scheduler, client.dashboard_link)
         try:
             yield DaskRunner(client)

@@ -16,14 +16,18 @@ a valid mesh, and how good the worst mesh is.
 from __future__ import annotations
 
 import itertools
+import logging
 import time
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from warp_opt.errors import InputError
+from warp_opt.optimize.parallel import bookkeeping_runner
 from warp_opt.optimize.problem import CascadeProblem
 from warp_opt.optimize.spec import ERROR, EVALUATION, GEOMETRY, MESH, OK
+
+logger = logging.getLogger(__name__)
 
 
 def sample_designs(lower, upper, n: int, seed: int = 0) -> np.ndarray:
@@ -125,8 +129,12 @@ def run_sweep(problem: CascadeProblem, samples: int, seed: int = 0, store=None, 
     """Evaluate ``samples`` designs with the problem's runner; store each in ``store``
     (a ResultStore, generation 0) as it completes.  progress : callable(fraction, note)."""
     X = sample_designs(problem.xl, problem.xu, samples, seed)
-    runner = problem.elementwise_runner
-    done = [0]
+    given = problem.elementwise_runner
+    # a runner that reports each evaluation as it completes (pymoo's looped and Dask ones are
+    # run through warp-opt's); one that only returns whole batches is stored when it returns
+    runner = bookkeeping_runner(given)
+    done, every = [0], max(1, len(X) // 10)
+    t0 = time.perf_counter()
 
     def on_result(generation, index, x, out, replayed):
         if store is not None:
@@ -134,12 +142,20 @@ def run_sweep(problem: CascadeProblem, samples: int, seed: int = 0, store=None, 
         done[0] += 1
         if progress is not None:
             progress(done[0] / len(X), f"{done[0]}/{len(X)} designs")
+        if done[0] % every == 0 or done[0] == len(X):       # a batch job's progress, in its log
+            logger.info("sweep: %d of %d samples, %.1f s", done[0], len(X), time.perf_counter() - t0)
 
-    if hasattr(runner, "begin"):
-        runner.begin(0, None, on_result)
     first = len(problem.records)
-    t0 = time.perf_counter()
-    problem.evaluate(X, return_as_dictionary=True)
+    if runner is not None:
+        runner.begin(0, None, on_result)
+        problem.elementwise_runner = runner
+    try:
+        problem.evaluate(X, return_as_dictionary=True)
+    finally:
+        problem.elementwise_runner = given
     seconds = time.perf_counter() - t0
     records = problem.records[first:]
-    return SweepResult(X, records, seconds, getattr(runner, "workers", 1), summarize(records, seconds))
+    if runner is None:
+        for i, record in enumerate(records):
+            on_result(0, i, X[i], {"record": record}, False)
+    return SweepResult(X, records, seconds, getattr(given, "workers", 1), summarize(records, seconds))
