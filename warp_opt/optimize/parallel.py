@@ -165,7 +165,6 @@ def make_runner(workers: int = 1, scheduler: str | None = None):
         except (OSError, TimeoutError) as e:
             raise InputError(f"cannot connect to the Dask scheduler at {scheduler}: {e}") from None
         logger.info("Dask: the cluster at %s, dashboard at %s", scheduler, client.dashboard_link)
-        logger.info("Dask: the cluster at %s, dashboard at %s", scheduler, client.dashboard_link)
         try:
             yield DaskRunner(client)
         finally:
