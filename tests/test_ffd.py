@@ -18,7 +18,7 @@ from warp_opt.geometry.camber_thickness import (
 )
 from warp_opt.geometry.ffd import ffd_geometry, ffd_lattice, ffd_variable_names
 from warp_opt.geometry.parameterisation import KEYS, make_parameterisation
-from warp_opt.geometry.profile import load_profile, measure_contour, profile_geometry
+from warp_opt.geometry.profile import chord_normal_camber, load_profile, measure_contour, profile_geometry
 
 ROOT = Path(__file__).resolve().parents[1]
 NACA = ROOT / "cases" / "profiles" / "naca65-410.dat"
@@ -146,15 +146,17 @@ def test_camber_thickness_extremes_stay_simple_closed_with_fixed_edges(request, 
 def test_thickness_and_camber_act_separately(request, base):
     g = request.getfixturevalue(base)
     spec = camber_thickness(g, n_camber=4, n_thickness=4)
-    _, cam0, th0, m0 = measure_contour(g.contour, g.i_te)
+    xi = np.linspace(0.02, 0.98, 97)
+    cam0, th0 = chord_normal_camber(g.contour, g.i_te, xi)
+    m0 = measure_contour(g.contour, g.i_te)[3]
     thicker = camber_thickness_geometry(g, spec, {f"thickness_{k}": 0.1 for k in range(1, 5)})
-    xi, cam1, _, _ = measure_contour(thicker.contour, thicker.i_te)
-    body = xi >= 0.01      # a family blade's LE circle reaches ahead of xi = 0, where the mid-point is not the camber
-    assert thicker.params.max_thickness == pytest.approx(1.1 * m0.max_thickness, rel=1e-3)
-    np.testing.assert_allclose(cam1[body], cam0[body], atol=2e-4)             # the camber line stays
+    cam1, th1 = chord_normal_camber(thicker.contour, thicker.i_te, xi)
+    assert thicker.params.max_thickness == pytest.approx(1.1 * m0.max_thickness, rel=2e-3)
+    np.testing.assert_allclose(th1, 1.1 * th0, rtol=2e-3)
+    np.testing.assert_allclose(cam1, cam0, atol=2e-5)             # the camber line stays
     bent = camber_thickness_geometry(g, spec, {f"camber_{k}": 0.01 for k in range(1, 5)})
-    _, cam2, th2, _ = measure_contour(bent.contour, bent.i_te)
-    np.testing.assert_allclose(th2[body], th0[body], atol=2e-4)               # the thickness stays
+    cam2, th2 = chord_normal_camber(bent.contour, bent.i_te, xi)
+    np.testing.assert_allclose(th2, th0, atol=2e-5)               # the thickness stays
     assert cam2.max() == pytest.approx(cam0.max() + 0.01, abs=3e-3)
     assert bent.params.inlet_metal_angle > m0.inlet_metal_angle + 1.0
     assert bent.params.outlet_metal_angle < m0.outlet_metal_angle - 1.0

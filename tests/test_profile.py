@@ -204,10 +204,10 @@ def test_measured_values_of_family_blades(tmp_path, params):
     c = params.chord
     assert m.chord == pytest.approx(c, rel=0.01)
     assert m.stagger == pytest.approx(params.stagger, abs=1.0)
-    assert m.max_thickness == pytest.approx(params.max_thickness, rel=0.05)
-    assert m.max_thickness_position == pytest.approx(params.max_thickness_position, abs=0.05)
-    assert m.inlet_metal_angle == pytest.approx(params.inlet_metal_angle, abs=4.0)
-    assert m.outlet_metal_angle == pytest.approx(params.outlet_metal_angle, abs=4.0)
+    assert m.max_thickness == pytest.approx(params.max_thickness, rel=0.005)      # normal to the camber line
+    assert m.max_thickness_position == pytest.approx(params.max_thickness_position, abs=0.02)
+    assert m.inlet_metal_angle == pytest.approx(params.inlet_metal_angle, abs=2.0)
+    assert m.outlet_metal_angle == pytest.approx(params.outlet_metal_angle, abs=2.0)
     assert m.te_thickness == pytest.approx(params.te_thickness, abs=0.005)   # a wedge: its 99 % thickness
     assert g.area == pytest.approx(b.area, rel=0.01)
 

@@ -2,8 +2,10 @@ r"""Camber-line and thickness perturbations of a blade, as B-splines along the c
 
 Every contour point p of the base blade has a chordwise position xi (in [0, 1],
 clipped) and an ordinate v normal to the chord (chord units); the base camber
-line ``v_c(xi)`` is the mid-point of the two sides at xi (as measured by
-:mod:`warp_opt.geometry.profile`).  A design moves each point normal to the chord:
+line ``v_c(xi)`` is the mid-point of the two sides normal to the chord at xi
+(:func:`~warp_opt.geometry.profile.chord_normal_camber`), so that a thickness
+change leaves it where it is and a camber change leaves the thickness normal to
+the chord as it is.  A design moves each point normal to the chord:
 
 .. math::
 
@@ -37,7 +39,7 @@ from scipy.interpolate import BSpline
 
 from warp_opt.errors import InputError
 from warp_opt.geometry.blade import BladeGeometry
-from warp_opt.geometry.profile import geometry_from_contour, measure_contour
+from warp_opt.geometry.profile import MEASURE_STATIONS, chord_normal_camber, geometry_from_contour
 
 __all__ = ["CamberThickness", "camber_thickness", "camber_thickness_geometry", "camber_thickness_names"]
 
@@ -84,10 +86,10 @@ def camber_thickness(base: BladeGeometry, n_camber: int = 4, n_thickness: int = 
             raise InputError(f"{name} must be an integer >= 1, got {v!r}")
     if not 0.0 < max_thickness_change < 1.0:
         raise InputError(f"max_thickness_change must lie inside (0, 1), got {max_thickness_change!r}")
-    xi, camber, _, _ = measure_contour(base.contour, base.i_te)
+    xi = 0.5 * (1.0 - np.cos(np.linspace(0.0, np.pi, MEASURE_STATIONS)))
+    camber, _ = chord_normal_camber(base.contour, base.i_te, xi)
     # the edge points are on the chord line: no offset there, so they stay where they are (a
     # family blade's LE circle reaches ahead of its camber-line start, where xi is clipped to 0)
-    camber = camber.copy()
     camber[0] = camber[-1] = 0.0
     return CamberThickness(int(n_camber), int(n_thickness), float(max_camber), float(max_thickness_change),
                            xi, camber)

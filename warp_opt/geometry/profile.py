@@ -64,20 +64,22 @@ piecewise-linear shift of the stations.
 
 Measured values (:class:`MeasuredParams`)
 =========================================
-On ``MEASURE_STATIONS`` cosine-spaced chordwise stations, each side's
-ordinate normal to the chord is interpolated: the camber line is the mid-point,
-the thickness the distance between the sides (normal to the chord, not to the
-camber line as in the families).  The metal angles are the camber line's
-tangent at the LE and TE, extrapolated from a quadratic least-squares fit over
-2-12 % and 88-98 % of the chord (the edge circles themselves left out; on the
-families' blades this is within about 3 degrees of the designed angles); ``loading`` is the position of the maximum camber (the
-value the stub evaluator reads as a/c); ``le_radius`` is a circle fit to the
-contour within 1 % of the chord of the LE; ``te_thickness`` the smaller of the
-thickness at 99 % chord and the diameter of a circle fitted within 1 % of the
-TE.  The contour's own camber, thickness and station arrays (``m`` long, as in
-every BladeGeometry) are measured in the same way at the families' stations;
-for an imported blade ``contour[k]`` and ``contour[n - k]`` are the k-th
-points of their sides, not on a common normal.
+On ``MEASURE_STATIONS`` cosine-spaced chordwise stations: the mid-point of the
+two sides normal to the chord, then (twice) the mid-point of the two sides cut
+by that camber line's normal is the camber line, and the distance between those
+cuts the thickness (normal to the camber line, as the families define it; the
+first and last 1 % of the chord keep the first estimate, where a normal cuts the
+edge circle anywhere).  The metal angles are the camber line's tangent at the
+LE and TE, extrapolated from a quadratic least-squares fit over 2-12 % and
+88-98 % of the chord (the edge circles left out; on the families' blades this is
+within about 1.5 degrees of the designed angles, the maximum thickness within
+0.1 %); ``loading`` is the position of the maximum camber (the value the stub
+evaluator reads as a/c); ``le_radius`` is a circle fit to the contour within 1 %
+of the chord of the LE; ``te_thickness`` the smaller of the thickness at 99 %
+chord and the diameter of a circle fitted within 1 % of the TE.  The contour's
+own camber, thickness and station arrays (``m`` long, as in every BladeGeometry)
+are these, at the families' stations; for an imported blade ``contour[k]`` and
+``contour[n - k]`` are the k-th points of their sides, not on a common normal.
 """
 from __future__ import annotations
 
@@ -99,6 +101,7 @@ __all__ = [
     "MIN_POINTS",
     "MeasuredParams",
     "Profile",
+    "chord_normal_camber",
     "RawProfile",
     "geometry_from_contour",
     "load_profile",
@@ -121,6 +124,8 @@ _ARC_SHARE = 0.15
 # an extreme point nearer than this many sample spacings to an edge point is the edge point:
 # the tangent there is normal to that axis, so the bounding box moves by O(spacing^2 curvature)
 _MERGE = 0.35
+# the camber line's first and last share of the chord measured normal to the chord only
+_EDGE_BAND = 0.01
 # a file point where the polyline turns by more than this is a corner the contour keeps
 _CORNER_DEG = 30.0
 
@@ -733,24 +738,71 @@ def _ordinate(side, xi):
     return np.interp(xi, u, side[:, 1])
 
 
+def chord_normal_camber(contour, i_te: int, stations) -> tuple[np.ndarray, np.ndarray]:
+    """(mid-point ordinate, distance) of the two sides normal to the chord at chordwise
+    stations (chord units): the decomposition the camber/thickness perturbations act on."""
+    _, _, _, _, lower, upper = _sides_in_chord_frame(np.asarray(contour, float), i_te)
+    xi = np.asarray(stations, float)
+    vl, vu = _ordinate(lower, xi), _ordinate(upper, xi)
+    return 0.5 * (vl + vu), vu - vl
+
+
+def _cut(side: np.ndarray, origin: np.ndarray, direction: np.ndarray) -> np.ndarray:
+    """(M,) signed distance along each line origin + t direction ((M, 2) each) to its nearest
+    crossing with the side polyline (inf where it misses)."""
+    a, e = side[:-1], np.diff(side, axis=0)
+    cross = lambda u, v: u[..., 0] * v[..., 1] - u[..., 1] * v[..., 0]  # noqa: E731
+    den = cross(direction[:, None, :], e[None])
+    ao = a[None] - origin[:, None, :]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = cross(ao, e[None]) / den
+        s = cross(ao, direction[:, None, :]) / den
+    t = np.where((s >= 0.0) & (s <= 1.0) & np.isfinite(t), t, np.inf)
+    return t[np.arange(len(origin)), np.argmin(np.abs(t), axis=1)]
+
+
+def _camber_line(lower, upper, xi):
+    """(camber ordinate, thickness) at chordwise stations xi: first the mid-point of the sides
+    normal to the chord, then twice the mid-point of the sides cut by the camber line's normal
+    (thickness normal to the camber line, as the families define it).  The first and last 1 %
+    keep the first estimate: there the normal of a near-edge camber point cuts the edge
+    circle anywhere, and more sweeps drift (measured on the families: 2 sweeps within 1.3
+    degrees of the designed metal angles, 0 sweeps within 4, 3 sweeps within 1.6)."""
+    vl, vu = _ordinate(lower, xi), _ordinate(upper, xi)
+    v, thick = 0.5 * (vl + vu), vu - vl
+    inner = (xi >= _EDGE_BAND) & (xi <= 1.0 - _EDGE_BAND)
+    for _ in range(2):
+        slope = np.gradient(v, xi)
+        normal = np.stack([-slope, np.ones_like(slope)], axis=1) / np.sqrt(1.0 + slope ** 2)[:, None]
+        origin = np.stack([xi, v], axis=1)
+        tl, tu = _cut(lower, origin, normal), _cut(upper, origin, normal)
+        good = inner & np.isfinite(tl) & np.isfinite(tu) & (tl < 0.0) & (tu > 0.0)
+        tl, tu = np.where(good, tl, 0.0), np.where(good, tu, 0.0)
+        mid = origin + 0.5 * (tl + tu)[:, None] * normal
+        x_new, v_new = np.where(good, mid[:, 0], xi), np.where(good, mid[:, 1], v)
+        order = np.argsort(x_new, kind="stable")
+        v = np.interp(xi, x_new[order], v_new[order])
+        thick = np.interp(xi, x_new[order], np.where(good, tu - tl, thick)[order])
+        v[0] = v[-1] = 0.0
+    return v, np.maximum(thick, 0.0)
+
+
 def measure_contour(contour, i_te: int, stations=None):
     """Camber and thickness of a contour (LE at 0, TE at i_te, lower side first).
 
     Returns (xi, camber_v, thickness) at `stations` (default: MEASURE_STATIONS cosine
-    stations), in chord units normal to the chord, and the MeasuredParams.
+    stations), in chord units (the camber ordinate normal to the chord, the thickness normal
+    to the camber line), and the MeasuredParams.
     """
     contour = np.asarray(contour, float)
     _, e, _, chord, lower, upper = _sides_in_chord_frame(contour, i_te)
-    xi = _cosine(MEASURE_STATIONS) if stations is None else np.asarray(stations, float)
-    vl, vu = _ordinate(lower, xi), _ordinate(upper, xi)
-    camber = 0.5 * (vl + vu)
-    thick = np.maximum(vu - vl, 0.0)
-    fine = xi if stations is None else _cosine(MEASURE_STATIONS)
-    if stations is not None:
-        fvl, fvu = _ordinate(lower, fine), _ordinate(upper, fine)
-        fcam, fthick = 0.5 * (fvl + fvu), np.maximum(fvu - fvl, 0.0)
+    fine = _cosine(MEASURE_STATIONS)
+    fcam, fthick = _camber_line(lower, upper, fine)
+    if stations is None:
+        xi, camber, thick = fine, fcam, fthick
     else:
-        fcam, fthick = camber, thick
+        xi = np.asarray(stations, float)
+        camber, thick = np.interp(xi, fine, fcam), np.interp(xi, fine, fthick)
 
     def end_slope(lo, hi, at):
         sel = (fine >= lo) & (fine <= hi)
@@ -758,7 +810,7 @@ def measure_contour(contour, i_te: int, stations=None):
         return float(np.degrees(np.arctan(c[1])))
 
     stagger = float(np.degrees(np.arctan2(e[1], e[0])))
-    # the windows skip the edge circles, where the mid-point of the sides is not the camber line
+    # the windows skip the edge circles, where the camber line is least well defined
     inlet = stagger + end_slope(0.02, 0.12, 0.0)
     outlet = stagger + end_slope(0.88, 0.98, 1.0)
     k = int(np.argmax(np.abs(fcam)))
