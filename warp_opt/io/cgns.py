@@ -66,6 +66,8 @@ _CODE = {name: code for code, (name, _) in _TYPES.items()}
 _CGNS_NAME = {2: "NODE", 3: "BAR_2", 5: "TRI_3", 7: "QUAD_4", 10: "TETRA_4", 12: "PYRA_5", 14: "PENTA_6",
               17: "HEXA_8"}
 _MIXED, _NGON, _NFACE = 20, 22, 23
+# a boundary group's facet type from its width (a 3D mesh's quad faces are 4 wide)
+_FACET_TYPE = {2: "line", 3: "triangle", 4: "quad"}
 # the nodes per element of every fixed-size type a MIXED section may hold (higher-order
 # ones too: they are skipped, but the stream has to be walked past them)
 _NPE = {2: 1, 3: 2, 4: 3, 5: 3, 6: 6, 7: 4, 8: 8, 9: 9, 10: 4, 11: 10, 12: 5, 13: 14, 14: 6, 15: 15, 16: 18,
@@ -85,7 +87,7 @@ def write(path: str, mesh: Mesh, point_data=None, cell_data=None) -> None:
     # a mixed mesh keeps its cells block by block, as the file gave them
     blocks = getattr(mesh.topology, "blocks", None)
     cell_blocks = list(blocks.items()) if blocks else [(SIMPLEX[d], mesh.cells)]
-    groups = {name: [(FACET[d], g.facets)] for name, g in mesh.groups.items()}
+    groups = {name: [(_FACET_TYPE.get(g.facets.shape[1], FACET[d]), g.facets)] for name, g in mesh.groups.items()}
     fields = {}
     n_cells = sum(len(c) for _, c in cell_blocks)
     for kind, data, size in (("point", point_data, mesh.n_nodes), ("cell", cell_data, n_cells)):
