@@ -98,6 +98,10 @@ def test_3d_tetra_round_trip_with_data_and_periodic_pairs(tmp_path):
         np.testing.assert_array_equal(zone["FlowSolutionCells/quality/ data"][()], quality)
         gc = zone["ZoneGridConnectivity/periodic_1"]
         assert _text(gc["GridConnectivityType"]) == "Abutting1to1" and _text(gc) == "Zone1"
+    if shutil.which("cgnscheck"):           # the CGNS library accepts the periodic connection and the data
+        run = subprocess.run(["cgnscheck", str(out)], capture_output=True, text=True, timeout=60)
+        assert run.returncode == 0 and "ERROR" not in run.stdout + run.stderr, run.stdout
+        assert "checking periodic property" in run.stdout
 
 
 def test_morphed_naca_to_cgns_from_the_command_line(tmp_path, capsys):
