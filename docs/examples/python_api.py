@@ -54,8 +54,11 @@ def plot_front(problem, res, records, out: Path) -> Path:
     """3. Every evaluated design and the final front, on a matplotlib Figure (no pyplot)."""
     fig = Figure(figsize=(6.0, 4.5))
     ax = fig.add_subplot()
-    scored = np.array([r["F"] for r in records if r["status"] == "ok"]).reshape(-1, problem.n_obj)
-    ax.scatter(scored[:, 0], scored[:, 1], s=12, c="0.6", label="evaluated")
+    for feasible, style in ((False, dict(c="#e0a0a0", marker="x", label="scored, a constraint violated")),
+                            (True, dict(c="0.5", label="scored, feasible"))):
+        F = np.array([r["F"] for r in records if r["status"] == "ok" and r["feasible"] == feasible])
+        if len(F):
+            ax.scatter(F[:, 0], F[:, 1], s=14, **style)
     if res.F is not None:
         front = np.atleast_2d(res.F)
         front = front[np.argsort(front[:, 0])]
