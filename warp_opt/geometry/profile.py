@@ -67,9 +67,10 @@ Measured values (:class:`MeasuredParams`)
 On ``MEASURE_STATIONS`` cosine-spaced chordwise stations: the mid-point of the
 two sides normal to the chord, then (twice) the mid-point of the two sides cut
 by that camber line's normal is the camber line, and the distance between those
-cuts the thickness (normal to the camber line, as the families define it; the
-first and last 1 % of the chord keep the first estimate, where a normal cuts the
-edge circle anywhere).  The metal angles are the camber line's tangent at the
+cuts the thickness (normal to the camber line, as the families define it; in
+the first and last 1 % of the chord, where a normal cuts the edge circle
+anywhere, the camber line runs straight to the edge point and the thickness is
+the first estimate's).  The metal angles are the camber line's tangent at the
 LE and TE, extrapolated from a quadratic least-squares fit over 2-12 % and
 88-98 % of the chord (the edge circles left out; on the families' blades this is
 within about 1.5 degrees of the designed angles, the maximum thickness within
@@ -765,9 +766,10 @@ def _camber_line(lower, upper, xi):
     """(camber ordinate, thickness) at chordwise stations xi: first the mid-point of the sides
     normal to the chord, then twice the mid-point of the sides cut by the camber line's normal
     (thickness normal to the camber line, as the families define it).  The first and last 1 %
-    keep the first estimate: there the normal of a near-edge camber point cuts the edge
-    circle anywhere, and more sweeps drift (measured on the families: 2 sweeps within 1.3
-    degrees of the designed metal angles, 0 sweeps within 4, 3 sweeps within 1.6)."""
+    keep the first estimate of the thickness and run the camber line straight to the edge
+    point: there the normal of a near-edge camber point cuts the edge circle anywhere, and more
+    sweeps drift (measured on the families: 2 sweeps within 1.3 degrees of the designed metal
+    angles, 0 sweeps within 4, 3 sweeps within 1.6)."""
     vl, vu = _ordinate(lower, xi), _ordinate(upper, xi)
     v, thick = 0.5 * (vl + vu), vu - vl
     inner = (xi >= _EDGE_BAND) & (xi <= 1.0 - _EDGE_BAND)
@@ -784,6 +786,13 @@ def _camber_line(lower, upper, xi):
         v = np.interp(xi, x_new[order], v_new[order])
         thick = np.interp(xi, x_new[order], np.where(good, tu - tl, thick)[order])
         v[0] = v[-1] = 0.0
+    # within the edge bands, straight to the edge point from the first and last cut (the
+    # chord-normal mid-point there would leave a step in the camber line)
+    if inner.any():
+        first, last = np.flatnonzero(inner)[[0, -1]]
+        head, tail = xi < xi[first], xi > xi[last]
+        v[head] = v[first] * xi[head] / xi[first]
+        v[tail] = v[last] * (1.0 - xi[tail]) / (1.0 - xi[last])
     return v, np.maximum(thick, 0.0)
 
 
