@@ -165,6 +165,8 @@ def test_optimize_with_only_a_seed(tmp_path, capsys):
     ({"parameterisation": '[parameterisation]\nkind = "bezier"\n'}, ["bezier"]),
     ({"blade": "stagger = 30.0"}, ["stagger"]),
     ({"blade": 'file2 = "x"'}, ["file2"]),
+    ({"blade": 'format = "iges"'}, ["format", "iges"]),
+    ({"blade": "scale = -2.0"}, ["scale"]),
     ({"design": "[design]\nffd_x_9_9 = 0.01\n"}, ["ffd_x_9_9"]),
     ({"design": "[design]\nffd_x_1_1 = 0.5\n"}, ["ffd_x_1_1"]),
     ({"optimization": "[optimization.variables]\nstagger = [0.0, 1.0]\n"}, ["stagger"]),

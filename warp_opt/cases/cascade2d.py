@@ -24,6 +24,7 @@ from warp_opt.geometry import BladeParams, Gap, blade_contour, check_cascade, ga
 from warp_opt.geometry.cascade import check_inside_fixed_passage
 from warp_opt.geometry.parameterisation import check_table as check_parameterisation
 from warp_opt.geometry.parameterisation import make_parameterisation, variables_of
+from warp_opt.geometry.profile import FORMATS as PROFILE_FORMATS
 from warp_opt.geometry.profile import load_profile, profile_geometry
 from warp_opt.mesh.boundary import BoundaryMotion, Displace, Treatment
 from warp_opt.mesh.model import Mesh
@@ -56,6 +57,8 @@ def _check_table(name: str, values: dict) -> dict:
             raise InputError(f"[blade] translate: expected [dx, dy], got {t!r}")
         if out["scale"] <= 0:
             raise InputError(f"[blade] scale must be positive, got {out['scale']:g}")
+        if out["format"] not in PROFILE_FORMATS:
+            raise InputError(f"[blade] format: '{out['format']}' (known: {', '.join(PROFILE_FORMATS)})")
         return out
     if name == "blade":
         BladeParams.from_mapping(values)
