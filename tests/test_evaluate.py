@@ -127,7 +127,7 @@ def _inputs():
     return mesh, g
 
 
-@pytest.mark.parametrize("fmt", ["su2", "msh"])
+@pytest.mark.parametrize("fmt", ["su2", "msh", "cgns"])
 def test_command_success(solver, tmp_path, fmt):
     mesh, g = _inputs()
     ev = _command(solver, "ok", tmp_path, mesh_format=fmt, keep=True)

@@ -11,7 +11,7 @@ command template and reads the JSON file the command wrote::
     objectives = ["loss", "neg_turning"]
     constraints = ["max_mach"]          # optional, feasible when <= 0
     timeout = 600                       # seconds
-    mesh_format = "su2"                 # or "msh"
+    mesh_format = "su2"                 # or "msh", "cgns"
 
 The template is split like a shell command line (``shlex``) *before* the fields are
 filled in, and run without a shell, so paths with spaces need no quoting.  Fields:
@@ -43,7 +43,7 @@ from warp_opt.errors import InputError
 from warp_opt.evaluate import Evaluation, EvaluationError
 from warp_opt.util.atomic import atomic_write_text
 
-MESH_FORMATS = ("su2", "msh")
+MESH_FORMATS = ("su2", "msh", "cgns")
 FIELDS = ("mesh", "out", "design", "dir")
 
 
@@ -61,7 +61,7 @@ class CommandEvaluator:
 
     command : str; objectives : names read from the JSON (at least one);
     constraints : names read from the JSON; timeout : seconds (> 0);
-    mesh_format : 'su2' | 'msh'; keep : keep the work directories of successful runs;
+    mesh_format : 'su2' | 'msh' | 'cgns'; keep : keep the work directories of successful runs;
     workdir : root of the work directories when the Problem gives none (default: the
     system's temporary directory).
     """
