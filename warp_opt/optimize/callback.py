@@ -121,7 +121,7 @@ class RunStore(Callback):
         term = getattr(algo, "termination", None)
         if term is None:
             return None
-        done = self.store.count()         # every session's, so a resumed run's bar starts where it was
+        done = self.store.count()         # a resumed run's too, so that its bar starts where the run was
         n_gen, n_eval, max_time = (getattr(term, k, None) for k in ("n_max_gen", "n_max_evals", "max_time"))
         if n_eval:
             return min(done / n_eval, 1.0)
