@@ -315,3 +315,23 @@ def test_mixed_cells_round_trip_section_by_section(tmp_path):
     for kind in ("quad", "triangle"):
         np.testing.assert_array_equal(again.topology.blocks[kind], mesh.topology.blocks[kind])
     np.testing.assert_array_equal(again.groups["bottom"].facets, bottom)
+
+
+def test_files_the_cgns_library_wrote_are_read(tmp_path):
+    """The CGNS library's own tools rewrite our file (cgnscompress copies it node by node) and
+    write one from scratch (tetgen_to_cgns: sections, no BCs); both read back."""
+    if not (shutil.which("cgnscompress") and shutil.which("tetgen_to_cgns")):
+        pytest.skip("the CGNS library's tools (Debian package cgns-convert) are not installed")
+    mesh = read_mesh(NACA)
+    write_mesh(tmp_path / "ours.cgns", mesh)
+    subprocess.run(["cgnscompress", str(tmp_path / "ours.cgns"), str(tmp_path / "theirs.cgns")], check=True,
+                   capture_output=True, timeout=60)
+    _assert_same(mesh, read_mesh(tmp_path / "theirs.cgns"))
+    # two tetrahedra and two boundary triangles in tetgen's text format, converted by the library
+    (tmp_path / "t.node").write_text("5 3 0 0\n1 0 0 0\n2 1 0 0\n3 0 1 0\n4 0 0 1\n5 1 1 1\n")
+    (tmp_path / "t.ele").write_text("2 4 0\n1 1 2 3 4\n2 2 3 4 5\n")
+    (tmp_path / "t.face").write_text("2 1\n1 1 3 2 7\n2 1 2 4 7\n")
+    subprocess.run(["tetgen_to_cgns", "t", "t.cgns"], cwd=tmp_path, check=True, capture_output=True, timeout=60)
+    tets = read_mesh(tmp_path / "t.cgns")
+    assert (tets.n_nodes, tets.n_cells) == (5, 2) and list(tets.groups) == ["Triangles"]
+    np.testing.assert_array_equal(tets.groups["Triangles"].facets, [[0, 2, 1], [0, 1, 3]])
