@@ -343,3 +343,18 @@ def test_a_mixed_triangle_quad_mesh_extrudes_to_prisms_and_hexahedra(tmp_path):
     assert checked.ok, checked.failed
     text = (tmp_path / "log.checkMesh").read_text()
     assert f"hexahedra:     {len(mesh.blocks['quad'])}" in text
+
+
+def test_the_warm_start_correction_is_the_inviscid_velocity_field(passages):
+    from warp_opt.evaluate.openfoam import potential_velocity
+    from warp_opt.evaluate.potential import PotentialEvaluator
+
+    mesh, geometry = passages["design"]
+    velocity = potential_velocity(mesh, geometry, 40.0)
+    solution = PotentialEvaluator(inlet_angle=40.0).solve(mesh, geometry)
+    centres = mesh.points[mesh.cells].mean(axis=1)
+    for near, angle in ((centres[:, 0] < -0.9, 40.0), (centres[:, 0] > 1.9, solution.outlet_angle_deg)):
+        u, v = velocity[near].mean(axis=0)
+        assert math.degrees(math.atan2(v, u)) == pytest.approx(angle, abs=0.05)
+    # per unit inlet speed, and the same axial velocity far up- and downstream (continuity)
+    assert np.hypot(*velocity[centres[:, 0] < -0.9].mean(axis=0)) == pytest.approx(1.0, abs=1e-3)

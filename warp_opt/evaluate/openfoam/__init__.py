@@ -14,10 +14,12 @@ objectives settled over the last iterations) and reads back
   of the blade's pressure coefficient (``cp.png``).
 
 Warm start: :meth:`OpenFOAMEvaluator.prepare` solves the base design once, cold, and keeps its
-converged fields in the run directory (``openfoam_base/``); every design's run then starts
-from those fields, copied as they are (a morph keeps the mesh's topology, so cell ``i`` is
-cell ``i`` on every design).  A warm start that fails is retried cold; the design's
-``iterations`` count both.  A warm run converges by the same criterion as a cold one.
+converged fields and face fluxes in the run directory (``openfoam_base/``); every design's run
+then starts from those fields, copied cell for cell (a morph keeps the mesh's topology, so cell
+``i`` is cell ``i`` on every design), the velocity corrected by the inviscid velocity change
+from the base design to this one (``warm_correction``).  A warm start that fails is retried
+cold; the design's ``iterations`` count both.  A warm run converges by the same criterion as a
+cold one.
 
 Options (a case file's ``[evaluator]`` table, less its ``name``): see :data:`OPTIONS`.
 A diverged, crashed or unconverged run raises :class:`~warp_opt.evaluate.EvaluationError`
@@ -34,6 +36,7 @@ import os
 import shutil
 import tempfile
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -42,7 +45,15 @@ from warp_opt import plotting
 from warp_opt.errors import InputError
 from warp_opt.evaluate import Evaluation, EvaluationError
 from warp_opt.evaluate.openfoam.dictionaries import TURBULENCE_MODELS, Physics, initial_fields, write_case
-from warp_opt.evaluate.openfoam.fields import chordwise, cp_sides, latest_time, patch_values, y_plus
+from warp_opt.evaluate.openfoam.fields import (
+    chordwise,
+    cp_sides,
+    internal_field,
+    latest_time,
+    patch_values,
+    replace_internal_field,
+    y_plus,
+)
 from warp_opt.evaluate.openfoam.polymesh import passage_polymesh
 from warp_opt.evaluate.openfoam.run import (
     INSTALL_HINT,
@@ -73,6 +84,7 @@ OPTIONS = {
     "length_scale": (0.02, "inlet turbulence length scale / chord"),
     "objectives": (DEFAULT_OBJECTIVES, f"names from {', '.join(OBJECTIVES)}"),
     "warm_start": (True, "start every design from the base design's converged fields"),
+    "warm_correction": (True, "add the inviscid velocity change from the base design to the copied velocity"),
     "max_iterations": (3000, "SIMPLE iteration limit of one run"),
     "residual_tolerance": (3.0e-4, "initial residual every solved field must be below"),
     "window": (20, "iterations over which the objectives must have settled"),
@@ -84,6 +96,8 @@ OPTIONS = {
     "workdir": (None, "root of the case directories when the caller gives none"),
 }
 BASE_DIR = "openfoam_base"
+#: the base design's residual target, as a fraction of the designs' (prepare)
+BASE_RESIDUAL = 0.01
 WARM_FIELDS = {"kOmegaSST": ("U", "p", "k", "omega", "nut"), "SpalartAllmaras": ("U", "p", "nuTilda", "nut"),
                "laminar": ("U", "p")}
 
@@ -117,7 +131,7 @@ class OpenFOAMEvaluator:
     def __init__(self, inlet_angle=None, reynolds=5.0e5, turbulence="kOmegaSST", intensity=0.02,
                  length_scale=0.02, objectives=DEFAULT_OBJECTIVES, warm_start=True, max_iterations=3000,
                  residual_tolerance=3.0e-4, window=20, loss_tolerance=5.0e-3, angle_tolerance=0.05,
-                 timeout=900.0, check_mesh=True, keep=False, workdir=None, **unknown):
+                 timeout=900.0, check_mesh=True, keep=False, workdir=None, warm_correction=True, **unknown):
         if unknown:
             raise InputError(f"[evaluator] unknown option(s) {', '.join(sorted(unknown))} for the openfoam "
                              f"evaluator (known: {', '.join(OPTIONS)})")
@@ -141,10 +155,12 @@ class OpenFOAMEvaluator:
             raise InputError(f"[evaluator] objectives: unknown {bad or 'empty list'} (known: {', '.join(OBJECTIVES)})")
         self.objective_names = objectives
         self.constraint_names = ()
-        for key, value in (("warm_start", warm_start), ("check_mesh", check_mesh), ("keep", keep)):
+        for key, value in (("warm_start", warm_start), ("check_mesh", check_mesh), ("keep", keep),
+                           ("warm_correction", warm_correction)):
             if not isinstance(value, bool):
                 raise InputError(f"[evaluator] {key}: expected true or false, got {value!r}")
         self.warm_start, self.check_mesh, self.keep = warm_start, check_mesh, keep
+        self.warm_correction = warm_correction
         self.max_iterations = _number("max_iterations", max_iterations, 0, integer=True)
         self.timeout = _number("timeout", timeout, 0.0)
         window = _number("window", window, 1, integer=True)
@@ -200,8 +216,11 @@ class OpenFOAMEvaluator:
         shutil.rmtree(d, ignore_errors=True)
         d.mkdir(parents=True)
         try:
+            # the base fields converged far below the designs' residual target: a field stopped at it
+            # still carries the slowest decaying mode, which every warm start would then inherit
             result = self.solve(base_mesh, base_geometry, {**(context or {}), "workdir": str(d), "name": "case"},
-                                base_dir=None, keep_case=True)
+                                base_dir=None, keep_case=True,
+                                criterion=replace(self.criterion, residual=self.criterion.residual * BASE_RESIDUAL))
         except EvaluationError as e:
             log.warning("the base design could not be solved (%s): every design starts cold", e)
             shutil.rmtree(d, ignore_errors=True)
@@ -209,9 +228,12 @@ class OpenFOAMEvaluator:
         case = d / "case"
         final = latest_time(case)
         (d / "fields").mkdir()
-        for name in WARM_FIELDS[self.turbulence]:
+        for name in (*WARM_FIELDS[self.turbulence], "phi"):
             shutil.copy2(final / name, d / "fields" / name)
         shutil.rmtree(case, ignore_errors=True)
+        velocity = potential_velocity(base_mesh, base_geometry, self.inlet_angle, (context or {}).get("blade_nodes"))
+        if velocity is not None:
+            np.save(d / "potential_velocity.npy", velocity)
         meta = {"signature": signature, "iterations": result["iterations"], "result": result}
         tmp = meta_path.with_suffix(".tmp")
         tmp.write_text(json.dumps(meta, indent=1))
@@ -231,10 +253,11 @@ class OpenFOAMEvaluator:
         return d
 
     def solve(self, mesh, geometry=None, context: dict | None = None, base_dir: Path | None = None,
-              keep_case: bool = False) -> dict:
+              keep_case: bool = False, criterion: Convergence | None = None) -> dict:
         """The design's result dict (the JSON keys of the module docstring); EvaluationError when the
         run fails, OpenFOAMMissing when OpenFOAM is not installed."""
         context = context or {}
+        criterion = criterion or self.criterion
         find_tool("simpleFoam")
         t0 = time.perf_counter()
         physics = self.physics(mesh, geometry)
@@ -261,13 +284,14 @@ class OpenFOAMEvaluator:
             if warm:
                 for f in fields.iterdir():
                     shutil.copy2(f, work / "0" / f.name)
-                run = run_solver(work, self.criterion, physics.solved, self.max_iterations, self.timeout)
+                self._correct(work, Path(base_dir), mesh, geometry, context)
+                run = run_solver(work, criterion, physics.solved, self.max_iterations, self.timeout)
                 attempts.append(("warm", run))
                 if not run.converged:
                     log.info("warm start failed (%s): solving cold", run.reason)
                     _reset(work, physics, cyclic)
             if not attempts or not attempts[-1][1].converged:
-                run = run_solver(work, self.criterion, physics.solved, self.max_iterations, self.timeout)
+                run = run_solver(work, criterion, physics.solved, self.max_iterations, self.timeout)
                 attempts.append(("cold", run))
             if not run.converged:
                 raise EvaluationError(f"openfoam: {run.reason}" + (
@@ -282,6 +306,21 @@ class OpenFOAMEvaluator:
         finally:
             if not (self.keep or keep_case):
                 shutil.rmtree(work, ignore_errors=True)
+
+    def _correct(self, work: Path, base_dir: Path, mesh, geometry, context: dict) -> None:
+        """Add to the copied base velocity the change of the inviscid velocity from the base design to
+        this one (the potential evaluator on both meshes, cell by cell): the circulation and the outlet
+        angle the design changed are then in the initial field, not left for SIMPLE to find."""
+        path = base_dir / "potential_velocity.npy"
+        if not self.warm_correction or not path.is_file():
+            return
+        velocity = potential_velocity(mesh, geometry, self.inlet_angle, context.get("blade_nodes"))
+        base = np.load(path)
+        if velocity is None or base.shape != velocity.shape:
+            return
+        u = internal_field(work / "0" / "U")
+        u[:, :2] += velocity - base
+        replace_internal_field(work / "0" / "U", u)
 
     def _result(self, work, poly, mesh, geometry, physics, run, attempts, checked, context) -> dict:
         last = run.history.last
@@ -315,6 +354,28 @@ class OpenFOAMEvaluator:
         plotting.surface_pressure(cp_sides(x_c, lower, cp), work / "cp.png", title=title,
                                   ylabel="Cp = (p - p1) / (rho W1^2 / 2)")
         return result
+
+
+def potential_velocity(mesh, geometry, inlet_angle: float, blade_nodes=None) -> np.ndarray | None:
+    """(M, 2) cell velocities of the inviscid flow through the passage per unit inlet speed (the
+    potential evaluator's stream function differentiated on each triangle), or None where it does
+    not apply (a mixed mesh, a passage the potential solver rejects)."""
+    from warp_opt.errors import WarpOptError
+    from warp_opt.evaluate.potential import edge_nodes
+    from warp_opt.evaluate.potential_solver import solve_passage
+
+    if getattr(mesh, "is_mixed", False) or mesh.cells.shape[1] != 3:
+        return None
+    try:
+        le, te = edge_nodes(mesh, geometry, blade_nodes)
+        psi = solve_passage(mesh, inlet_angle=inlet_angle, le_node=le, te_node=te, keep_field=True).psi
+    except WarpOptError:
+        return None
+    p = mesh.points[mesh.cells]
+    d = np.stack([p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]], axis=1)            # (M, 2 edges, 2)
+    dpsi = psi[mesh.cells[:, 1:]] - psi[mesh.cells[:, :1]]                    # (M, 2)
+    grad = np.linalg.solve(d, dpsi[..., None])[..., 0]                       # d . grad = dpsi
+    return np.column_stack([grad[:, 1], -grad[:, 0]])                        # u = dpsi/dy, v = -dpsi/dx
 
 
 def _sides(mesh, geometry, edges: np.ndarray, blade_nodes=None):

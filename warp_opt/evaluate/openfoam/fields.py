@@ -84,3 +84,27 @@ def cp_sides(x_c: np.ndarray, first: np.ndarray, cp: np.ndarray) -> list:
         order = np.argsort(x_c[mask])
         out.append((label, x_c[mask][order], cp[mask][order]))
     return out
+
+
+_INTERNAL = re.compile(r"internalField\s+nonuniform\s+List<(\w+)>\s*(\d+)\s*\((.*?)\)\s*;", re.S)
+
+
+def internal_field(path) -> np.ndarray:
+    """The cell values of an ASCII volField file with a nonuniform internalField ((M,) or (M, 3))."""
+    m = _INTERNAL.search(Path(path).read_text())
+    if m is None:
+        raise EvaluationError(f"{Path(path).name}: no nonuniform internalField")
+    return _values(m.group(1), int(m.group(2)), m.group(3))
+
+
+def replace_internal_field(path, values: np.ndarray) -> None:
+    """Rewrite the nonuniform internalField of a field file with ``values`` ((M,) or (M, 3))."""
+    text = Path(path).read_text()
+    m = _INTERNAL.search(text)
+    if m is None or int(m.group(2)) != len(values):
+        raise EvaluationError(f"{Path(path).name}: no nonuniform internalField of {len(values)} values")
+    values = np.asarray(values, dtype=float)
+    body = "\n".join(f"{v:.10g}" for v in values) if values.ndim == 1 else \
+        "\n".join(f"({a:.10g} {b:.10g} {c:.10g})" for a, b, c in values)
+    new = f"internalField   nonuniform List<{m.group(1)}> \n{len(values)}\n(\n{body}\n)\n;"
+    Path(path).write_text(text[:m.start()] + new + text[m.end():])
