@@ -358,3 +358,11 @@ def test_the_warm_start_correction_is_the_inviscid_velocity_field(passages):
         assert math.degrees(math.atan2(v, u)) == pytest.approx(angle, abs=0.05)
     # per unit inlet speed, and the same axial velocity far up- and downstream (continuity)
     assert np.hypot(*velocity[centres[:, 0] < -0.9].mean(axis=0)) == pytest.approx(1.0, abs=1e-3)
+
+
+@needs_openfoam
+def test_base_fields_out_of_reach_mean_a_cold_start(passages, tmp_path):
+    mesh, geometry = passages["design"]
+    result = OpenFOAMEvaluator(inlet_angle=40.0, check_mesh=False).evaluate(
+        mesh, geometry, {"prepared": {"base_fields": str(tmp_path / "elsewhere")}}).info
+    assert result["converged"] and not result["warm_start"]

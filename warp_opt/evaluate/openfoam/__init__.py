@@ -275,10 +275,14 @@ class OpenFOAMEvaluator:
             warm = False
             if base_dir is not None:
                 fields = Path(base_dir) / "fields"
-                meta = json.loads((Path(base_dir) / "base.json").read_text())
-                if meta.get("signature") == topology_signature(mesh, physics):
+                try:
+                    meta = json.loads((Path(base_dir) / "base.json").read_text())
+                except (OSError, ValueError):   # a worker that does not see the run directory
+                    meta = {}
+                    log.warning("no base fields readable in %s: solving cold", base_dir)
+                if meta.get("signature") == topology_signature(mesh, physics) and fields.is_dir():
                     warm = True
-                else:
+                elif meta:
                     log.warning("the base fields in %s are of another mesh topology or flow: solving cold", base_dir)
             attempts = []
             if warm:
