@@ -352,7 +352,7 @@ def _msh22(nodes, elements):
     ([(0, 0, 0), (1, 0, 1), (1, 1, 0)], [(2, 1, 2, 3)], "surface meshes are not supported"),
     ([(0, 0, 0), (1, 0, 0)], [(1, 1, 2), (15, 1)], "no triangles or tetrahedra .*line, vertex"),
     ([(0, 0, 0), (1, 0, 0), (0, 1, 0), (0, 0, 1), (0, 0, 2), (1, 0, 2), (0, 1, 2)],
-     [(4, 1, 2, 3, 4), (6, 1, 2, 3, 5, 6, 7)], "prisms, pyramids or hexahedra are not supported yet"),
+     [(4, 1, 2, 3, 4), (6, 1, 2, 3, 5, 6, 7)], "tangled: 1 interior facets"),       # the prism holds the tetrahedron
     ([(0, 0, 0), (1, 0, 0), (0, 1, 0), (0.5, 0, 0), (0.5, 0.5, 0), (0, 0.5, 0)], [(9, 1, 2, 3, 4, 5, 6)],
      "unsupported cell type triangle6"),
 ])

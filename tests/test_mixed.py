@@ -83,9 +83,97 @@ def test_quad_mesh_reads_with_its_cell_types_and_round_trips(tmp_path):
             assert sorted(again.groups) == sorted(mesh.groups) if ext != "mesh" else len(again.groups) == len(mesh.groups)
 
 
+def extruded_box(path, hexahedra: bool):
+    """A unit box: a layer of prisms (or hexahedra, with pyramids where tetrahedra meet them) 0.1
+    thick on its floor ``wall``, tetrahedra above; groups wall, top, sides (their quad faces too)."""
+    import gmsh
+    gmsh.initialize()
+    try:
+        gmsh.option.setNumber("General.Terminal", 0)
+        geo = gmsh.model.geo
+        p = [geo.addPoint(x, y, 0, 0.25) for x, y in [(0, 0), (1, 0), (1, 1), (0, 1)]]
+        lines = [geo.addLine(p[i], p[(i + 1) % 4]) for i in range(4)]
+        floor = geo.addPlaneSurface([geo.addCurveLoop(lines)])
+        if hexahedra:
+            geo.mesh.setRecombine(2, floor)
+        layer = geo.extrude([(2, floor)], 0, 0, 0.1, numElements=[3], recombine=True)
+        rest = geo.extrude([(2, layer[0][1])], 0, 0, 0.9)
+        geo.synchronize()
+        gmsh.model.addPhysicalGroup(2, [floor], name="wall")
+        gmsh.model.addPhysicalGroup(2, [rest[0][1]], name="top")
+        gmsh.model.addPhysicalGroup(2, [e[1] for e in layer[2:] + rest[2:]], name="sides")
+        gmsh.model.addPhysicalGroup(3, [layer[1][1], rest[1][1]], name="fluid")
+        gmsh.model.mesh.generate(3)
+        gmsh.write(str(path))
+    finally:
+        gmsh.finalize()
+    return path
+
+
+@pytest.mark.parametrize("hexahedra", [False, True], ids=["prisms", "hexahedra-pyramids"])
+def test_3d_mixed_mesh_morphs_and_round_trips(tmp_path, hexahedra):
+    from warp_opt.mesh.boundary import BoundaryMotion, Translate
+    from warp_opt.morph import Morpher
+    mesh = read_mesh(extruded_box(tmp_path / "box.msh", hexahedra))
+    kinds = {"tetra", "hexahedron", "pyramid"} if hexahedra else {"tetra", "wedge"}
+    assert set(mesh.cell_types()) == kinds and mesh.topology.overlapping_facets(mesh.points) == 0
+    assert len(mesh.groups["sides"].quads) > 0 and len(mesh.groups["sides"].facets) > 0
+    result = Morpher(mesh).morph(BoundaryMotion([Translate(mesh.group("top").nodes, np.array([0.05, 0.03, 0.0]))]))
+    assert result.valid and result.report.inverted == 0 and len(result.quality) == mesh.n_cells
+    assert result.report.cell_types == mesh.cell_types()
+    simp, owner, kind = corner_simplices(mesh.blocks)
+    vol = np.linalg.det(np.stack([result.mesh.points[simp[:, j]] - result.mesh.points[simp[:, 0]] for j in (1, 2, 3)], axis=2))
+    base = np.linalg.det(np.stack([mesh.points[simp[:, j]] - mesh.points[simp[:, 0]] for j in (1, 2, 3)], axis=2))
+    assert np.all(vol * np.sign(base) > 0)                  # every corner of every cell still positive
+    for ext in ("msh", "su2", "mesh", "vtu"):
+        out = tmp_path / f"moved.{ext}"
+        write_mesh(out, result.mesh)
+        again = read_mesh(out)
+        assert again.cell_types() == mesh.cell_types(), ext
+        assert all(np.array_equal(a, b) for a, b in zip(again.blocks.values(), mesh.blocks.values())), ext
+        assert np.allclose(again.points, result.mesh.points, atol=1e-12), ext
+        if ext in ("msh", "su2"):
+            assert len(again.groups["sides"].quads) == len(mesh.groups["sides"].quads), ext
+
+
+def test_a_strongly_warped_quad_face_is_a_warning(tmp_path, caplog):
+    top = np.array([[0, 0, 1], [1, 0, 1], [1, 1, 1], [0, 1, 1]], float)
+    bottom = top - [0, 0, 1]
+    hexahedron = np.vstack([bottom, top])
+    cells = {"hexahedron": np.arange(8)[None, :]}
+    with caplog.at_level("WARNING"):
+        Mesh(hexahedron, cells)
+    assert not caplog.records
+    twisted = hexahedron.copy()
+    twisted[6] += [0.0, 0.0, 0.6]                # one top corner lifted: the top face warped
+    with caplog.at_level("WARNING"):
+        Mesh(twisted, cells)
+    assert any("warped" in r.getMessage() for r in caplog.records)
+
+
 def test_bad_cells_are_one_clear_error():
     pts = np.array([[0, 0], [1, 0], [1, 1], [0, 1]], float)
     with pytest.raises(InputError, match="unsupported cell type"):
         Mesh(pts, {"polygon": np.array([[0, 1, 2, 3]])})
     with pytest.raises(InputError, match="mixes dimensions"):
         Mesh(pts, {"triangle": np.array([[0, 1, 2]]), "tetra": np.array([[0, 1, 2, 3]])})
+
+
+def test_a_3d_prism_layer_moves_with_its_wall(tmp_path):
+    from warp_opt.mesh.boundary import BoundaryMotion, Rotate
+    from warp_opt.mesh.layers import find_layers
+    from warp_opt.morph import Morpher
+    mesh = read_mesh(extruded_box(tmp_path / "box.msh", hexahedra=False))
+    (layer,) = find_layers(mesh)
+    assert layer.group == "wall" and layer.n_layers == 3 and layer.thickness == pytest.approx(0.1)
+    every = np.unique(np.concatenate([g.nodes for g in mesh.groups.values()]))
+    centre, axis = np.array([0.5, 0.5, 0.5]), np.array([1.0, 0.0, 0.0])
+    motion = BoundaryMotion([Rotate(every, 5.0, centre, axis)])       # the whole box, rigidly
+    rot = motion.motions[0].matrix(1.0, 3)
+    inside = (mesh.points[:, 2] > 1e-9) & (mesh.points[:, 2] <= 0.1 + 1e-9) & ~mesh.topology.is_boundary
+    normal, origin = rot @ [0.0, 0.0, 1.0], rot @ -centre + centre
+    spread = {}
+    for choice in ("auto", "off"):
+        x = Morpher(mesh, wall_layer=choice).morph(motion).mesh.points
+        spread[choice] = np.abs((x[inside] - origin) @ normal / mesh.points[inside, 2] - 1).max()
+    assert spread["auto"] < 1e-12 < 1e-3 < spread["off"]      # rigid with its wall, to rounding

@@ -71,6 +71,8 @@ def build_mesh(path: str, points, blocks, periodic=None, cell_tags=None) -> Mesh
             raise InputError(f"{path}: surface meshes are not supported (triangles with z != 0)")
         points = points[:, :2]
     widths = {**{t: CELL_NODES[t] for t in top_types}, FACET[top]: top}
+    if top == 3:
+        widths["quad"] = 4                      # the quad faces of prisms and pyramids
     for cell_type, conn, _ in blocks:
         if cell_type in widths and conn.shape[1] != widths[cell_type]:
             raise InputError(f"{path}: {cell_type} elements with {conn.shape[1]} nodes "
@@ -80,11 +82,15 @@ def build_mesh(path: str, points, blocks, periodic=None, cell_tags=None) -> Mesh
     if cell_tags is not None:
         cell_tags = np.concatenate([cell_tags[k] for t in top_types for k, (u, _, _) in enumerate(blocks) if u == t])
     facets: dict[str, list] = {}
+    quads: dict[str, list] = {}
     for cell_type, conn, names in blocks:
-        if cell_type == FACET[top]:
+        if cell_type == FACET[top] or (top == 3 and cell_type == "quad"):
             for name in names:
-                facets.setdefault(name, []).append(conn)
-    groups = {name: BoundaryGroup(name, np.concatenate(f)) for name, f in facets.items()}
+                (facets if cell_type == FACET[top] else quads).setdefault(name, []).append(conn)
+                facets.setdefault(name, [])
+    groups = {name: BoundaryGroup(name, np.concatenate(f) if f else np.zeros((0, top), dtype=np.int64),
+                                  quads=np.concatenate(quads[name]) if name in quads else None)
+              for name, f in facets.items()}
     if periodic is not None and len(periodic) and (periodic.min() < 0 or periodic.max() >= n):
         raise InputError(f"{path}: the periodic node pairs refer to nodes that are not in the file")
     pairs = [] if periodic is None or not len(periodic) else periodic_pairs(points, periodic, groups)

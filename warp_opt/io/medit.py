@@ -67,9 +67,10 @@ def write(path: str, mesh: Mesh, point_data=None, cell_data=None) -> None:
     tags = mesh.cell_tags if mesh.cell_tags is not None else np.zeros(mesh.n_cells, dtype=np.int64)
     facet_blocks: dict[str, list] = {}
     for name, g in mesh.groups.items():
-        conn = g.facets
-        kind = "line" if conn.shape[1] == 2 else "triangle"
-        facet_blocks.setdefault(kind, []).append(np.column_stack([conn + 1, np.full(len(conn), refs[name])]))
+        for conn in (g.facets, g.quads):
+            if len(conn):
+                kind = {2: "line", 3: "triangle", 4: "quad"}[conn.shape[1]]
+                facet_blocks.setdefault(kind, []).append(np.column_stack([conn + 1, np.full(len(conn), refs[name])]))
     with atomic_write(path) as tmp, open(tmp, "w", encoding="utf-8", newline="\n") as f:
         f.write(f"MeshVersionFormatted 2\n\nDimension {d}\n\nVertices\n{mesh.n_nodes}\n")
         np.savetxt(f, np.column_stack([mesh.points, np.zeros(mesh.n_nodes)]), fmt=["%.17g"] * d + ["%d"])

@@ -236,7 +236,8 @@ def write(path: str, mesh: Mesh, point_data=None, cell_data=None) -> None:
 
     links = [(entity(p.upper_name, p.upper), entity(p.lower_name, p.lower), p) for p in mesh.periodic]
     elements = [(d, 1, kind, conn) for kind, conn in mesh.blocks.items()] + [
-        (d - 1, i + 1, FACET[d], g.facets) for i, g in enumerate(groups) if len(g.facets)]
+        (d - 1, i + 1, FACET[d], g.facets) for i, g in enumerate(groups) if len(g.facets)] + [
+        (d - 1, i + 1, "quad", g.quads) for i, g in enumerate(groups) if len(g.quads)]
     n_elements = sum(len(e[3]) for e in elements)
 
     with atomic_write(path) as tmp, open(tmp, "w", encoding="utf-8", newline="\n") as f:

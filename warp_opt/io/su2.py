@@ -99,5 +99,7 @@ def write(path: str, mesh: Mesh, point_data=None, cell_data=None) -> None:
         np.savetxt(f, np.column_stack([mesh.points, np.arange(n)]), fmt=["%.17g"] * d + ["%d"])
         f.write(f"NMARK= {len(mesh.groups)}\n")
         for g in mesh.groups.values():
-            f.write(f"MARKER_TAG= {g.name}\nMARKER_ELEMS= {len(g.facets)}\n")
+            f.write(f"MARKER_TAG= {g.name}\nMARKER_ELEMS= {len(g.facets) + len(g.quads)}\n")
             np.savetxt(f, np.column_stack([np.full(len(g.facets), _VTK[FACET[d]]), g.facets]), fmt="%d")
+            if len(g.quads):
+                np.savetxt(f, np.column_stack([np.full(len(g.quads), _VTK["quad"]), g.quads]), fmt="%d")

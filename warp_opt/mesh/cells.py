@@ -183,30 +183,56 @@ def relative_corner_quality(points, base_points, simplices) -> np.ndarray:
 
 
 def faces(blocks: dict, dim: int):
-    """(facets (F, d), owner (F,), local (F,)) every face of every cell once, for Topology: the
+    """(facets (F, k), owner (F,), local (F,)) every face of every cell once, for Topology: the
     face's nodes, a corner simplex holding it, and the local index of that simplex's vertex
     opposite it (the facet tables of mesh.model list facet k as the one omitting vertex k).
 
-    2D: a triangle's edges as the simplex's own; a quad's edge (i, i+1) through the corner
-    triangle at i, (i, i+1, i-1), opposite local vertex 2."""
-    if dim != 2:
-        raise InputError("3D meshes of prisms, pyramids or hexahedra are not supported yet "
-                         "(tetrahedra only in 3D)")
+    2D (k = 2): a triangle's edges as the simplex's own; a quad's edge (i, i+1) through the corner
+    triangle at i, (i, i+1, i-1), opposite local vertex 2.
+    3D (k = 4, a triangle padded with -1): a tetrahedron's faces as its own; any other face
+    (c, f1, ..., fl) through the corner tetrahedron at its first node c, which holds c's two
+    neighbours along the face, f1 and fl: the triangle (c, f1, fl) stands for the face."""
     out_f, out_o, out_l = [], [], []
     start = 0
-    tri_facets = np.array([[1, 2], [2, 0], [0, 1]])
+    width = 2 if dim == 2 else 4
     for t, conn in blocks.items():
         m = len(conn)
-        if t == "triangle":
-            out_f.append(conn[:, tri_facets].reshape(-1, 2))
-            out_o.append(np.repeat(start + np.arange(m), 3))
-            out_l.append(np.tile(np.arange(3), m))
-            start += m
-        else:  # quad
-            edges = np.array([[0, 1], [1, 2], [2, 3], [3, 0]])
-            out_f.append(conn[:, edges].reshape(-1, 2))
-            out_o.append(start + np.arange(4 * m))          # corner i of cell c is simplex start + 4c + i
-            out_l.append(np.full(4 * m, 2))
-            start += 4 * m
+        corners = CORNERS[t]
+        n_corners = len(corners)
+        for face in FACES[t]:
+            f = conn[:, face]
+            if len(face) < width:
+                f = np.column_stack([f, np.full((m, width - len(face)), -1, dtype=f.dtype)])
+            out_f.append(f)
+            if t in ("triangle", "tetra"):
+                k = FACES[t].index(face)                        # face k omits vertex k
+                out_o.append(start + np.arange(m))
+                out_l.append(np.full(m, k))
+                continue
+            c = face[0]
+            row = list(corners[c])                              # the corner tetrahedron (triangle) at c
+            if dim == 2:
+                k = 2                                           # (c, c+1, c-1): the edge (c, c+1) omits vertex 2
+            else:
+                held = {face[1], face[-1]}
+                if row[0] != c or not held <= set(row[1:]):
+                    raise ValueError(f"{t} face {face}: no corner tetrahedron holds it")
+                k = next(j for j in range(1, 4) if row[j] not in held)
+            out_o.append(start + np.arange(m) * n_corners + c)
+            out_l.append(np.full(m, k))
+        start += m * n_corners
     return (np.concatenate(out_f).astype(np.int64), np.concatenate(out_o).astype(np.int64),
             np.concatenate(out_l).astype(np.int64))
+
+
+def warped_quads(points: np.ndarray, quads: np.ndarray) -> np.ndarray:
+    """(Q,) the angle in degrees between the two triangles of each quad face (the larger over its
+    two diagonals): 0 for a planar face."""
+    p = points[quads]
+    worst = np.zeros(len(quads))
+    for a, b, c, d in ((0, 1, 2, 3), (1, 2, 3, 0)):
+        n1 = np.cross(p[:, b] - p[:, a], p[:, c] - p[:, a])
+        n2 = np.cross(p[:, c] - p[:, a], p[:, d] - p[:, a])
+        cos = (n1 * n2).sum(axis=1) / np.maximum(np.linalg.norm(n1, axis=1) * np.linalg.norm(n2, axis=1), 1e-300)
+        worst = np.maximum(worst, np.degrees(np.arccos(np.clip(cos, -1.0, 1.0))))
+    return worst

@@ -47,6 +47,59 @@ def oriented_facets(mesh, name: str) -> np.ndarray:
     return f
 
 
+def wall_triangles(mesh, name: str) -> np.ndarray:
+    """3D: the group's faces as outward triangles (as the mesh's boundary faces are oriented; a
+    quad face split along its diagonal 0-2)."""
+    g = mesh.groups[name]
+    top = mesh.topology
+    out = []
+    for faces, bnd in ((g.facets, top.boundary_facets), (g.quads, top.boundary_quads)):
+        if len(faces) == 0:
+            continue
+        key = {tuple(sorted(r)): r for r in bnd.tolist()}
+        oriented = np.array([key.get(tuple(sorted(r)), r) for r in faces.tolist()], dtype=np.int64)
+        out.append(oriented if oriented.shape[1] == 3 else oriented[:, [0, 1, 2, 0, 2, 3]].reshape(-1, 3))
+    return np.concatenate(out) if out else np.zeros((0, 3), dtype=np.int64)
+
+
+def node_normals3(points: np.ndarray, tris: np.ndarray) -> np.ndarray:
+    """(N, 3) unit normals at the triangles' nodes (the sum of their area-weighted normals,
+    normalised; rows of other nodes are nan).  Outward for outward triangles."""
+    p = points[tris]
+    n = np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0])
+    acc = np.zeros_like(points)
+    for j in range(3):
+        np.add.at(acc, tris[:, j], n)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return acc / np.linalg.norm(acc, axis=1)[:, None]
+
+
+def triangle_feet(p: np.ndarray, tris_xyz: np.ndarray, candidates: int = 8):
+    """For points p (K, 3), the nearest of the triangles (T, 3, 3), approximately: the one whose plane
+    foot, its barycentric coordinates clipped to the triangle, is closest.  (triangle, (K, 3)
+    barycentric weights, distance)."""
+    cent = tris_xyz.mean(axis=1)
+    k = min(candidates, len(cent))
+    _, near = cKDTree(cent).query(p, k=k)
+    near = near.reshape(len(p), k)
+    a, b, c = (tris_xyz[near, j] for j in range(3))            # (K, k, 3)
+    e1, e2, r = b - a, c - a, p[:, None, :] - a
+    d11, d12, d22 = (e1 * e1).sum(-1), (e1 * e2).sum(-1), (e2 * e2).sum(-1)
+    r1, r2 = (r * e1).sum(-1), (r * e2).sum(-1)
+    det = np.where(d11 * d22 - d12 * d12 > 0, d11 * d22 - d12 * d12, 1.0)
+    u = np.clip((d22 * r1 - d12 * r2) / det, 0.0, 1.0)
+    v = np.clip((d11 * r2 - d12 * r1) / det, 0.0, 1.0)
+    over = u + v > 1.0
+    total = np.where(over, u + v, 1.0)
+    u, v = np.where(over, u / total, u), np.where(over, v / total, v)
+    foot = a + u[..., None] * e1 + v[..., None] * e2
+    d = np.linalg.norm(p[:, None, :] - foot, axis=2)
+    j = d.argmin(axis=1)
+    rows = np.arange(len(p))
+    lam = np.column_stack([1.0 - u[rows, j] - v[rows, j], u[rows, j], v[rows, j]])
+    return near[rows, j], lam, d[rows, j]
+
+
 def node_normals(points: np.ndarray, facets: np.ndarray) -> np.ndarray:
     """(N, 2) unit normals at the facets' nodes (the sum of the adjacent segments' unit
     normals, normalised; rows of other nodes are nan).  Outward for outward facets."""
@@ -126,9 +179,7 @@ class Layer:
 
 def find_layers(mesh, groups=None) -> list[Layer]:
     """The layered walls among ``groups`` (default every boundary group; periodic sides never).
-    2D meshes only for now: a 3D mesh has no layered wall."""
-    if mesh.dim != 2:
-        return []
+    In 3D a wall's faces are its triangles and its quads split in two (Layer.facets)."""
     top = mesh.topology
     x = mesh.points
     periodic = set()
@@ -138,15 +189,21 @@ def find_layers(mesh, groups=None) -> list[Layer]:
     for name in (groups if groups is not None else list(mesh.groups)):
         if name in periodic:
             continue
-        facets = oriented_facets(mesh, name)
+        facets = oriented_facets(mesh, name) if mesh.dim == 2 else wall_triangles(mesh, name)
         if len(facets) < 2:
             continue
         wall = np.unique(facets)
-        nrm = -node_normals(x, facets)[wall]            # into the domain
+        nrm = -(node_normals(x, facets) if mesh.dim == 2 else node_normals3(x, facets))[wall]   # into the domain
         ok = np.isfinite(nrm).all(axis=1)
         wall = wall[ok]
         edge = np.median(np.linalg.norm(x[facets[:, 1]] - x[facets[:, 0]], axis=1))
-        ptr, flat = _walk(x, top.node_ptr, top.node_adj, top.is_boundary, wall, nrm[ok], COS_MIN,
+        # a column stops at the boundary (2D); in 3D only at its own wall, since a wall's edge nodes
+        # stack their columns along the side walls it meets
+        stop = top.is_boundary
+        if mesh.dim == 3:
+            stop = np.zeros(mesh.n_nodes, dtype=bool)
+            stop[wall] = True
+        ptr, flat = _walk(x, top.node_ptr, top.node_adj, stop, wall, nrm[ok], COS_MIN,
                           GROWTH[0], GROWTH[1], 1000)
         cols = np.split(flat, ptr[1:-1])
         steps = np.array([len(c) - 1 for c in cols])
@@ -200,11 +257,22 @@ class WallLayer:
         reach_of = np.concatenate([np.full(len(L.facets), reach * L.thickness) for L in layers])
         self.facets = facets
         x = mesh.points
+        free = np.flatnonzero(~mesh.topology.is_boundary)
+        if mesh.dim == 3:
+            tri = x[facets]
+            size = np.linalg.norm(tri - tri.mean(axis=1, keepdims=True), axis=2).max()
+            near, _ = cKDTree(tri.mean(axis=1)).query(x[free], k=1, distance_upper_bound=reach_of.max() + size)
+            free = free[np.isfinite(near)]
+            seg, lam, d = triangle_feet(x[free], tri)
+            bind = d <= reach_of[seg]
+            self.nodes = free[bind]
+            self.seg, self.lam = seg[bind], lam[bind]
+            self.n0 = node_normals3(x, facets)
+            return
         a, b = x[facets[:, 0]], x[facets[:, 1]]
         # only the nodes near a wall are candidates: within the largest reach of a facet's midpoint,
         # plus half the longest facet (most of a 150 000-node passage is far from its blade)
         far = reach_of.max() + 0.5 * np.linalg.norm(b - a, axis=1).max()
-        free = np.flatnonzero(~mesh.topology.is_boundary)
         near, _ = cKDTree(0.5 * (a + b)).query(x[free], k=1, distance_upper_bound=far)
         free = free[np.isfinite(near)]
         seg, t, d = segment_feet(x[free], a, b)
@@ -216,6 +284,9 @@ class WallLayer:
     def apply(self, x: np.ndarray, t: float) -> None:
         """Put the bound nodes where their walls' frames take them (x: the walls already moved)."""
         if len(self.nodes) == 0:
+            return
+        if x.shape[1] == 3:
+            self._apply3(x)
             return
         n1 = node_normals(x, self.facets)
         n0 = self.n0
@@ -234,6 +305,25 @@ class WallLayer:
             move[:, 1] += w * (s * r[:, 0] + cm1 * r[:, 1] + x[f, 1] - self.x0[f, 1])
         out = p0 + move
         x[self.nodes] = out
+
+    def _apply3(self, x: np.ndarray) -> None:
+        """apply in 3D: the frames of the foot triangle's three nodes blended by its barycentric
+        weights; a node's frame turns by the smallest rotation R taking its base normal n0 to n1,
+        as R - I = [v]x + [v]x^2 / (1 + c), v = n0 x n1, c = n0 . n1 (exactly 0 for a wall that did
+        not move)."""
+        n1 = node_normals3(x, self.facets)
+        n0 = self.n0
+        p0 = self.x0[self.nodes]
+        move = np.zeros_like(p0)
+        for j in range(3):
+            f = self.facets[self.seg, j]
+            v = np.cross(n0[f], n1[f])
+            c = (n0[f] * n1[f]).sum(axis=1)
+            r = p0 - self.x0[f]
+            vr = np.cross(v, r)
+            turn = vr + np.cross(v, vr) / (1.0 + c)[:, None]
+            move += self.lam[:, j:j + 1] * (turn + x[f] - self.x0[f])
+        x[self.nodes] = p0 + move
 
     def spacing(self, points: np.ndarray) -> dict | None:
         """{min_ratio, max_ratio} of the first-cell heights at the wall nodes after / before."""

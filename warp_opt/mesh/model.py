@@ -9,14 +9,20 @@ never the topology (the meshplex habit).
 """
 from __future__ import annotations
 
+import logging
 from dataclasses import dataclass, field
 from functools import cached_property
 
 import numpy as np
 
 from warp_opt.errors import InputError, TangledMeshError
-from warp_opt.mesh.cells import SIMPLEX, SPLIT, check_blocks, corner_simplices, faces
+from warp_opt.mesh.cells import FACES, SIMPLEX, SPLIT, check_blocks, corner_simplices, faces, warped_quads
 from warp_opt.mesh.cells import orient as orient_blocks
+
+log = logging.getLogger(__name__)
+
+#: a quad face whose two triangles meet at more than this angle gets a warning
+WARPED_DEG = 30.0
 
 # The facets of a simplex, as local vertex indices, ordered so that for a
 # positively oriented cell each facet's induced orientation points outward.
@@ -140,6 +146,13 @@ class Topology:
             raise InputError("mesh is not a manifold: a facet is shared by more than two cells")
         on_boundary = counts[inverse] == 1
         self.boundary_facets = facets[on_boundary]
+        # 3D cells with quad faces (prisms, pyramids): faces come padded to 4 nodes; the boundary's
+        # triangles are boundary_facets, its quads boundary_quads
+        self.boundary_quads = np.zeros((0, 4), dtype=np.int64)
+        if self.dim == 3 and facets.shape[1] == 4:
+            bf = self.boundary_facets
+            self.boundary_facets = np.ascontiguousarray(bf[bf[:, 3] < 0][:, :3])
+            self.boundary_quads = np.ascontiguousarray(bf[bf[:, 3] >= 0])
         if faces is None:
             face_owner = np.repeat(np.arange(len(cells)), len(loc))
             face_local = np.tile(np.arange(len(loc)), len(cells))
@@ -150,7 +163,7 @@ class Topology:
         self.facet_pair_local = np.stack([face_local[by_key[0::2]], face_local[by_key[1::2]]], axis=1)
         # a mixed mesh's cells (from_blocks): None for a simplex mesh
         self.blocks = self.corner_owner = self.corner_kind = None
-        self.boundary_nodes = np.unique(self.boundary_facets)
+        self.boundary_nodes = np.unique(np.concatenate([self.boundary_facets.ravel(), self.boundary_quads.ravel()]))
         self.is_boundary = np.zeros(self.n_nodes, dtype=bool)
         self.is_boundary[self.boundary_nodes] = True
         for name in ("edges", "node_ptr", "node_adj", "cell_ptr", "cell_idx", "cell_loc",
@@ -227,13 +240,21 @@ class BoundaryGroup:
     name: str
     facets: np.ndarray
     nodes: np.ndarray = field(default=None)  # type: ignore[assignment]
+    quads: np.ndarray = field(default=None)  # type: ignore[assignment]  # (Q, 4): 3D quad faces (prism sides)
 
     def __post_init__(self):
         facets = np.asarray(self.facets, dtype=np.int64)
         if facets.ndim != 2:
             raise InputError(f"facets of group '{self.name}' must be a 2D array, got shape {facets.shape}")
         self.facets = facets
-        nodes = np.unique(facets) if self.nodes is None else self.nodes
+        quads = np.zeros((0, 4), dtype=np.int64) if self.quads is None else np.asarray(self.quads, dtype=np.int64)
+        if quads.ndim != 2 or quads.shape[1] != 4:
+            raise InputError(f"quads of group '{self.name}' must be a (Q, 4) array, got shape {quads.shape}")
+        self.quads = quads
+        if self.nodes is None:
+            nodes = np.unique(np.concatenate([facets.ravel(), quads.ravel()])) if len(quads) else np.unique(facets)
+        else:
+            nodes = self.nodes
         self.nodes = np.unique(np.asarray(nodes, dtype=np.int64))
 
 
@@ -319,6 +340,21 @@ class Mesh:
         self.points = points
         self.topology = topology
         self._finish(groups, periodic, check, cell_tags)
+        if check and self.dim == 3:
+            self._warn_warped()
+
+    def _warn_warped(self, limit_deg: float = WARPED_DEG) -> None:
+        """Log a warning for the quad faces whose two triangles meet at more than limit_deg (a prism
+        layer on a curved wall has mildly warped ones): their corner tetrahedra still judge them,
+        but the face itself is far from the plane a solver assumes."""
+        faces = [c[:, f] for t, c in self.blocks.items() for f in FACES[t] if len(f) == 4]
+        if not faces:
+            return
+        angle = warped_quads(self.points, np.concatenate(faces))
+        bad = angle > limit_deg
+        if bad.any():
+            log.warning("%d quad faces are warped by more than %g degrees (worst %.1f degrees)",
+                        int(np.count_nonzero(bad)), limit_deg, float(angle.max()))
 
     def _finish(self, groups, periodic, check, cell_tags):
         self.groups: dict[str, BoundaryGroup] = dict(groups or {})
@@ -328,7 +364,8 @@ class Mesh:
         if self.cell_tags is not None and len(self.cell_tags) != self.n_cells:
             raise InputError(f"cell_tags must have one entry per cell ({self.n_cells}), got {len(self.cell_tags)}")
         if not self.groups:
-            self.groups["boundary"] = BoundaryGroup("boundary", self.topology.boundary_facets)
+            self.groups["boundary"] = BoundaryGroup("boundary", self.topology.boundary_facets,
+                                                    quads=self.topology.boundary_quads)
         if check:
             self.check_valid()
 

@@ -453,7 +453,7 @@ class Predictor:
         top = mesh.topology
         if self._incidence is None:          # node x cell, for growing the region by sparse products
             inc = sp.csr_matrix((np.ones(len(top.cell_idx)), top.cell_idx, top.cell_ptr),
-                                shape=(mesh.n_nodes, mesh.n_cells))
+                                shape=(mesh.n_nodes, top.n_cells))     # the corner simplices of a mixed mesh
             self._incidence = (inc, inc.T.tocsr())
         inc, inc_t = self._incidence
         h = hot.astype(float)
