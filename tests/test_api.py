@@ -99,7 +99,7 @@ def test_every_runner_stores_the_same_evaluations(case, tmp_path, kind):
         distributed = pytest.importorskip("distributed")
         from pymoo.parallelization.dask import DaskParallelization
         cluster = distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=False,
-                                           dashboard_address=None)
+                                           dashboard_address=":0")
         client = distributed.Client(cluster)
         runner, close = DaskParallelization(client), lambda: (client.close(), cluster.close())
     elif kind == "starmap":
