@@ -22,7 +22,7 @@ from warp_opt.linalg import amg, cholesky
 from warp_opt.linalg.colour import colour_units
 from warp_opt.linalg.factor import Factor
 from warp_opt.mesh import cells as cells_mod
-from warp_opt.mesh.boundary import BoundaryMotion, Translate, Treatment, snap_periodic, snap_to_planes
+from warp_opt.mesh.boundary import BoundaryMotion, Displace, Translate, Treatment, snap_periodic, snap_to_planes
 from warp_opt.mesh.layers import WallLayer, find_layers
 from warp_opt.mesh.model import Mesh
 from warp_opt.mesh.quality import QualityStats, judge, quality_stats
@@ -483,7 +483,7 @@ class Morpher:
         x0 = self.mesh.points
         cells = self.mesh.cells
         if len(self.layer.nodes):
-            motion = BoundaryMotion(list(motion.motions) + [self.layer])   # after the walls' own motions
+            motion = self._with_layer(motion)
         target = motion.positions(x0, 1.0)
         driven = self._driven_nodes(motion, target)
         # only driven nodes that the treatment would otherwise free change the set-up
@@ -562,6 +562,21 @@ class Morpher:
         result = MorphResult(self.mesh.with_points(x), report, q)
         result._base_points = x0
         return result
+
+    def _with_layer(self, motion: BoundaryMotion) -> BoundaryMotion:
+        """The motion with the wall layer's nodes following their walls, after the walls' own motions.
+
+        When every motion is a straight path (translations, prescribed displacements: a design's
+        shape change), the layer's nodes go straight to where the walls' frames take them at the end:
+        the predictor's increments then stay multiples of the whole motion, one base solve instead of
+        one per increment (0.2 s of the 162 000-node boundary-layer passage's first design); along a
+        rotation they turn with the wall all the way."""
+        if not all(isinstance(m, (Translate, Displace)) for m in motion.motions):
+            return BoundaryMotion(list(motion.motions) + [self.layer])
+        nodes = self.layer.nodes
+        end = motion.positions(self.mesh.points, 1.0)
+        self.layer.apply(end, 1.0)
+        return BoundaryMotion(list(motion.motions) + [Displace(nodes, end[nodes] - self.mesh.points[nodes])])
 
     def _first_active(self, setup):
         """Units the first sweep visits: all (None), or with ``smooth_region`` those of the predictor's
