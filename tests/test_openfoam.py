@@ -366,3 +366,15 @@ def test_base_fields_out_of_reach_mean_a_cold_start(passages, tmp_path):
     result = OpenFOAMEvaluator(inlet_angle=40.0, check_mesh=False).evaluate(
         mesh, geometry, {"prepared": {"base_fields": str(tmp_path / "elsewhere")}}).info
     assert result["converged"] and not result["warm_start"]
+
+
+def test_the_command_line_without_openfoam_says_how_to_install_it(passages, monkeypatch, tmp_path, capsys):
+    from warp_opt.cli import main
+    from warp_opt.io import write_mesh
+
+    mesh, _ = passages["base"]
+    write_mesh(tmp_path / "passage.msh", mesh)
+    monkeypatch.setenv("PATH", str(tmp_path))
+    code = main(["evaluate", str(tmp_path / "passage.msh"), "--evaluator", "openfoam", "--inlet-angle", "40"])
+    err = capsys.readouterr().err
+    assert code == 2 and "apt-get install openfoam" in err and len(err.strip().splitlines()) == 1
