@@ -6,6 +6,7 @@ cascade passage with numeric references.  Every check below is computed here, fr
 written, independently of the code under test: distances to the wall's segments, corner areas,
 the mean ratio of T = A A0^-1."""
 import json
+import re
 from pathlib import Path
 
 import meshio
@@ -260,3 +261,23 @@ def test_the_viscous_case_keeps_its_wall_spacing_under_a_shape_change():
     assert rep["valid"] and rep["periodic_error"] < 1e-12
     assert abs(rep["wall_spacing"]["min_ratio"] - 1) < 1e-4 and abs(rep["wall_spacing"]["max_ratio"] - 1) < 1e-4
     assert rep["relative_quality"]["min"] > 0.9 and rep["quality"]["min"] < 0.05
+
+
+def test_a_wall_layer_design_is_feasible_by_the_relative_rule(tmp_path):
+    """In an optimisation the mesh constraint is the validity rule's own margin: a wall-layer
+    mesh's stretched cells (far below min_quality by design) do not make its designs infeasible."""
+    from warp_opt import CascadeProblem
+    text = (Path(__file__).resolve().parents[1] / "cases" / "compressor_cascade.toml").read_text()
+    text = text.replace("[mesh]\n", "[mesh]\nboundary_layer = { first_height = 1e-4, ratio = 1.3, thickness = 0.02 }\n", 1)
+    text = re.sub(r"^size = .*$", "size = 2.5", text, flags=re.M)
+    case = tmp_path / "layered.toml"
+    case.write_text(text)
+    problem = CascadeProblem(case)
+    base = problem.context.morpher
+    assert base.initial_quality.min() < problem.case.min_quality      # stretched cells in the base mesh
+    x = np.array([problem.case.table("blade").get(n, 0.0) if n in problem.case.table("blade") else
+                  0.5 * (lo + hi) for n, lo, hi in zip(problem.variable_names, problem.xl, problem.xu)])
+    x[problem.variable_names.index("le_radius_ratio")] = 0.1
+    rec = problem.evaluate_design(x).record
+    assert rec["valid"], rec["reason"]
+    assert rec["G"][1] <= 0.0 and rec["quality"]["min"] < problem.case.min_quality

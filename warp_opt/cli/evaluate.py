@@ -115,7 +115,8 @@ def cmd_evaluate(args) -> int:
         evaluator = _get(name, options)
         built = build_case(case, threads=args.threads)
         morph = case.table("morph")
-        result = Morpher(built.mesh, built.treatment, min_quality=case.min_quality, method=morph["method"],
+        result = Morpher(built.mesh, built.treatment, min_quality=case.min_quality,
+                         min_relative_quality=case.table("case")["min_relative_quality"], method=morph["method"],
                          predictor_steps=morph["predictor_steps"]).morph(built.motion)
         report.update(case=case.name, mode=case.mode, morph_valid=result.report.valid,
                       gmsh_seconds=getattr(built.mesh, "gmsh_seconds", None), morph_seconds=result.report.seconds)

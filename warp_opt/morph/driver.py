@@ -156,6 +156,9 @@ class MorphResult:
         return self.mesh.points - self._base_points
 
     _base_points: np.ndarray = None  # type: ignore[assignment]
+    relative: np.ndarray = None      # (M,) mean ratio of A A0^-1 of the final cells
+    shortfall: float = None          # the worst cell's distance below its own rule (<= 0: every cell passes):
+                                     # min_quality - q, or min_relative_quality - relative for a stretched cell
 
 
 _JIT = {"seconds": 0.0, "done": set()}
@@ -561,6 +564,8 @@ class Morpher:
             wall_spacing=self.layer.spacing(x))
         result = MorphResult(self.mesh.with_points(x), report, q)
         result._base_points = x0
+        result.relative = rel
+        result.shortfall = float(np.where(self.stretched, o.min_relative_quality - rel, o.min_quality - q).max())
         return result
 
     def _with_layer(self, motion: BoundaryMotion) -> BoundaryMotion:

@@ -28,7 +28,9 @@ class Context:
         self.mesh = base_mesh(case, self.base)
         self.treatment = treatment_for_mode(self.mesh, case.mode)
         morph = case.table("morph")
-        self.morpher = Morpher(self.mesh, self.treatment, min_quality=case.min_quality, method=morph["method"],
+        self.morpher = Morpher(self.mesh, self.treatment, min_quality=case.min_quality,
+                               min_relative_quality=case.table("case")["min_relative_quality"],
+                               method=morph["method"],
                                predictor_steps=morph["predictor_steps"])
         self.evaluator = evaluator if evaluator is not None else get_evaluator(evaluator_name, **evaluator_options)
         self.curves = [self.mesh.boundary_polyline("periodic_lower"), self.mesh.boundary_polyline("periodic_upper")]

@@ -246,7 +246,7 @@ class CascadeProblem(ElementwiseProblem):
                                     "attempts": result.report.attempts}
             if keep_mesh:
                 design.mesh, design.quality = result.mesh, q
-            shortfall = self.case.min_quality - rec["quality"]["min"]
+            shortfall = result.shortfall    # the validity rule's margin: quality, or relative for stretched cells
             if not valid:
                 rec.update(status=MESH, reason=reason)
                 rec["G"][1] = FAIL_G + max(shortfall, 0.0)
