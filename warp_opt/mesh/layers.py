@@ -56,10 +56,37 @@ def wall_triangles(mesh, name: str) -> np.ndarray:
     for faces, bnd in ((g.facets, top.boundary_facets), (g.quads, top.boundary_quads)):
         if len(faces) == 0:
             continue
-        key = {tuple(sorted(r)): r for r in bnd.tolist()}
-        oriented = np.array([key.get(tuple(sorted(r)), r) for r in faces.tolist()], dtype=np.int64)
+        oriented = _as_oriented(faces, bnd, mesh.n_nodes)
         out.append(oriented if oriented.shape[1] == 3 else oriented[:, [0, 1, 2, 0, 2, 3]].reshape(-1, 3))
     return np.concatenate(out) if out else np.zeros((0, 3), dtype=np.int64)
+
+
+def _as_oriented(faces: np.ndarray, oriented: np.ndarray, n: int) -> np.ndarray:
+    """Each face as the row of ``oriented`` with the same nodes (the face itself when none has them),
+    matched by one integer key a face (sorted nodes as base-n digits) and a binary search: a
+    dictionary of row tuples took 0.6 s for the 1.2 M-tetrahedron duct's walls."""
+    faces = np.asarray(faces, dtype=np.int64)
+    oriented = np.asarray(oriented, dtype=np.int64)
+    if len(oriented) == 0 or len(faces) == 0:
+        return faces.copy()
+    if float(n) ** faces.shape[1] >= 2.0 ** 62:          # keys would overflow: match row by row
+        key = {tuple(sorted(r)): r for r in oriented.tolist()}
+        return np.array([key.get(tuple(sorted(r)), r) for r in faces.tolist()], dtype=np.int64)
+
+    def keys(rows):
+        k = np.zeros(len(rows), dtype=np.int64)
+        for j in range(rows.shape[1]):
+            k = k * n + rows[:, j]
+        return k
+
+    ko = keys(np.sort(oriented, axis=1))
+    kf = keys(np.sort(faces, axis=1))
+    order = np.argsort(ko, kind="stable")
+    pos = np.minimum(np.searchsorted(ko, kf, sorter=order), len(ko) - 1)
+    hit = ko[order[pos]] == kf
+    out = faces.copy()
+    out[hit] = oriented[order[pos[hit]]]
+    return out
 
 
 def node_normals3(points: np.ndarray, tris: np.ndarray) -> np.ndarray:

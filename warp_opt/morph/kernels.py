@@ -413,33 +413,26 @@ def relative_quality_of(x, x0, cells, c):
         det = t00 * t11 - t01 * t10
         fro = t00 * t00 + t01 * t01 + t10 * t10 + t11 * t11
         return 2.0 * det / fro if fro > 0.0 else 0.0
-    a = np.empty((3, 3))
-    b = np.empty((3, 3))
-    for j in range(3):
-        for m in range(3):
-            a[m, j] = x[cells[c, j + 1], m] - x[v0, m]
-            b[m, j] = x0[cells[c, j + 1], m] - x0[v0, m]
-    det0 = (b[0, 0] * (b[1, 1] * b[2, 2] - b[1, 2] * b[2, 1]) - b[0, 1] * (b[1, 0] * b[2, 2] - b[1, 2] * b[2, 0])
-            + b[0, 2] * (b[1, 0] * b[2, 1] - b[1, 1] * b[2, 0]))
+    # in scalars: 3 x 3 arrays and their product, allocated per cell, took 0.2 s for 357 000 tetrahedra
+    v1 = cells[c, 1]; v2 = cells[c, 2]; v3 = cells[c, 3]
+    a00 = x[v1, 0] - x[v0, 0]; a01 = x[v2, 0] - x[v0, 0]; a02 = x[v3, 0] - x[v0, 0]
+    a10 = x[v1, 1] - x[v0, 1]; a11 = x[v2, 1] - x[v0, 1]; a12 = x[v3, 1] - x[v0, 1]
+    a20 = x[v1, 2] - x[v0, 2]; a21 = x[v2, 2] - x[v0, 2]; a22 = x[v3, 2] - x[v0, 2]
+    b00 = x0[v1, 0] - x0[v0, 0]; b01 = x0[v2, 0] - x0[v0, 0]; b02 = x0[v3, 0] - x0[v0, 0]
+    b10 = x0[v1, 1] - x0[v0, 1]; b11 = x0[v2, 1] - x0[v0, 1]; b12 = x0[v3, 1] - x0[v0, 1]
+    b20 = x0[v1, 2] - x0[v0, 2]; b21 = x0[v2, 2] - x0[v0, 2]; b22 = x0[v3, 2] - x0[v0, 2]
+    det0 = b00 * (b11 * b22 - b12 * b21) - b01 * (b10 * b22 - b12 * b20) + b02 * (b10 * b21 - b11 * b20)
     if det0 == 0.0:
         return 0.0
-    inv = np.empty((3, 3))
-    inv[0, 0] = (b[1, 1] * b[2, 2] - b[1, 2] * b[2, 1]) / det0
-    inv[0, 1] = (b[0, 2] * b[2, 1] - b[0, 1] * b[2, 2]) / det0
-    inv[0, 2] = (b[0, 1] * b[1, 2] - b[0, 2] * b[1, 1]) / det0
-    inv[1, 0] = (b[1, 2] * b[2, 0] - b[1, 0] * b[2, 2]) / det0
-    inv[1, 1] = (b[0, 0] * b[2, 2] - b[0, 2] * b[2, 0]) / det0
-    inv[1, 2] = (b[0, 2] * b[1, 0] - b[0, 0] * b[1, 2]) / det0
-    inv[2, 0] = (b[1, 0] * b[2, 1] - b[1, 1] * b[2, 0]) / det0
-    inv[2, 1] = (b[0, 1] * b[2, 0] - b[0, 0] * b[2, 1]) / det0
-    inv[2, 2] = (b[0, 0] * b[1, 1] - b[0, 1] * b[1, 0]) / det0
-    t = a @ inv
-    det = (t[0, 0] * (t[1, 1] * t[2, 2] - t[1, 2] * t[2, 1]) - t[0, 1] * (t[1, 0] * t[2, 2] - t[1, 2] * t[2, 0])
-           + t[0, 2] * (t[1, 0] * t[2, 1] - t[1, 1] * t[2, 0]))
-    fro = 0.0
-    for i in range(3):
-        for j in range(3):
-            fro += t[i, j] * t[i, j]
+    i00 = (b11 * b22 - b12 * b21) / det0; i01 = (b02 * b21 - b01 * b22) / det0; i02 = (b01 * b12 - b02 * b11) / det0
+    i10 = (b12 * b20 - b10 * b22) / det0; i11 = (b00 * b22 - b02 * b20) / det0; i12 = (b02 * b10 - b00 * b12) / det0
+    i20 = (b10 * b21 - b11 * b20) / det0; i21 = (b01 * b20 - b00 * b21) / det0; i22 = (b00 * b11 - b01 * b10) / det0
+    t00 = a00 * i00 + a01 * i10 + a02 * i20; t01 = a00 * i01 + a01 * i11 + a02 * i21; t02 = a00 * i02 + a01 * i12 + a02 * i22
+    t10 = a10 * i00 + a11 * i10 + a12 * i20; t11 = a10 * i01 + a11 * i11 + a12 * i21; t12 = a10 * i02 + a11 * i12 + a12 * i22
+    t20 = a20 * i00 + a21 * i10 + a22 * i20; t21 = a20 * i01 + a21 * i11 + a22 * i21; t22 = a20 * i02 + a21 * i12 + a22 * i22
+    det = t00 * (t11 * t22 - t12 * t21) - t01 * (t10 * t22 - t12 * t20) + t02 * (t10 * t21 - t11 * t20)
+    fro = (t00 * t00 + t01 * t01 + t02 * t02 + t10 * t10 + t11 * t11 + t12 * t12
+           + t20 * t20 + t21 * t21 + t22 * t22)
     if fro <= 0.0:
         return 0.0
     s = 1.0 if det >= 0.0 else -1.0
