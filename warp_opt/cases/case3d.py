@@ -6,7 +6,8 @@
   mid-length (at least 1.8 in the case file).  Inlet and outlet slide in their planes.
 * ``wedge3d``: a wedge spanning the channel between flat end walls (hub, shroud:
   sliding), moved pitchwise towards a periodic face until the gap is the target
-  fraction of the pitch.
+  fraction of the pitch; ``[mesh] boundary_layer = {first_height, ratio, thickness}``
+  puts prism layers on the wedge (the layer moves with it, docs/viscous.md).
 """
 from __future__ import annotations
 
@@ -17,6 +18,7 @@ import numpy as np
 from warp_opt.cases.spec import CaseKind, with_boundary_table
 from warp_opt.errors import InfeasibleDesign, InputError
 from warp_opt.mesh.boundary import BoundaryMotion, Displace, Translate, Treatment
+from warp_opt.mesh.layers import find_layers, triangle_feet
 from warp_opt.mesh.model import Mesh
 from warp_opt.mesh.modes import treatment_for_mode
 from warp_opt.meshing.duct import duct_mesh
@@ -43,6 +45,9 @@ def build_duct(case, threads: int = 1, overrides=None, mesh: Mesh | None = None,
     ratio = case.table("design")["axis_ratio"]
     if ratio < 1.0:
         raise InputError(f"{case.path}: [design] axis_ratio must be >= 1, got {ratio}")
+    if m["boundary_layer"] is not None:
+        raise InputError(f"{case.path}: [mesh] boundary_layer is generated for wedge3d and cascade2d cases, "
+                         "not for duct3d")
     if mesh is None:
         mesh = duct_mesh(d["length"], d["radius_inlet"], d["radius_throat"], d["radius_outlet"] or None,
                          h=(m["h"] or None), size_factor=m["size"], algorithm=_algorithm(case), threads=threads)
@@ -63,7 +68,8 @@ def build_wedge(case, threads: int = 1, overrides=None, mesh: Mesh | None = None
     if mesh is None:
         mesh = wedge_cascade_mesh(w["pitch"], w["span"], w["chord"], w["wedge_angle"], x_inlet=w["x_inlet"],
                                   x_outlet=w["x_outlet"], stagger_deg=w["stagger"], h=(m["h"] or None),
-                                  size_factor=m["size"], algorithm=_algorithm(case), threads=threads)
+                                  size_factor=m["size"], algorithm=_algorithm(case), threads=threads,
+                                  boundary_layer=m["boundary_layer"])
     blade = mesh.group("blade").nodes
     pitch = w["pitch"]
     upper = mesh.points[mesh.group("periodic_upper").nodes, 1].max()
@@ -73,10 +79,29 @@ def build_wedge(case, threads: int = 1, overrides=None, mesh: Mesh | None = None
         shift = room - design["target_gap"] * pitch
     if case.mode == "fixed" and shift >= room:
         raise InfeasibleDesign("infeasible in fixed mode: the wedge would cross the fixed periodic boundary")
-    motion = BoundaryMotion([Translate(blade, np.array([0.0, shift, 0.0]))])
+    moved = blade if m["boundary_layer"] is None else np.union1d(blade, _end_wall_layer(mesh))
+    motion = BoundaryMotion([Translate(moved, np.array([0.0, shift, 0.0]))])
     treatment = with_boundary_table(case, treatment_for_mode(mesh, case.mode))
     return Built3D(case, mesh, motion, treatment, {"pitch": pitch, "pitchwise_shift": shift, "upper": upper},
                    ("z", 0.5 * w["span"]))
+
+
+def _end_wall_layer(mesh: Mesh, reach: float = 1.5) -> np.ndarray:
+    """The hub and shroud nodes within reach times the blade's layer thickness of the blade.
+
+    The morph binds the layer's interior nodes to the blade, but a node on an end wall is a
+    boundary node and would slide instead: the layer's columns on the hub and shroud then lost
+    up to 18 % of their first height under the pitchwise shift (measured).  Translated with the
+    blade (a pitchwise translation keeps them in their planes), they keep it, as the interior
+    ones do; reach is the binding's own (WallLayer).
+    """
+    layers = find_layers(mesh, ["blade"])
+    if not layers:
+        return np.zeros(0, dtype=np.int64)
+    ends = np.union1d(mesh.group("hub").nodes, mesh.group("shroud").nodes)
+    tris = mesh.points[layers[0].facets]
+    _, _, dist = triangle_feet(mesh.points[ends], tris)
+    return ends[dist <= reach * layers[0].thickness]
 
 
 def describe(built: Built3D, final: Mesh, setup_planes) -> dict:

@@ -233,10 +233,19 @@ def to_mesh(gmsh, dim: int, volume_tags, group_tags: dict, periodic=None,
     index[order] = np.arange(len(order))
     points = xyz[order, :dim].copy()
 
-    groups = {}
+    groups, quads = {}, {}
     for name, ents in group_tags.items():
-        facets = np.concatenate([simplices(gmsh, dim - 1, t) for t in ents])
-        if len(facets) == 0 or (index[facets] < 0).any():
+        if dim == 3 and "wedge" in blocks:
+            # a prism layer's side faces on the walls it meets are quads (the group keeps both kinds)
+            faces = cells_by_type(gmsh, 2, ents)
+            facets = faces.get("triangle", np.zeros((0, 3), dtype=np.int64))
+            if "quad" in faces:
+                if (index[faces["quad"]] < 0).any():
+                    raise GeometryError(f"boundary group '{name}' has loose nodes")
+                quads[name] = index[faces["quad"]]
+        else:
+            facets = np.concatenate([simplices(gmsh, dim - 1, t) for t in ents])
+        if len(facets) + len(quads.get(name, ())) == 0 or (index[facets] < 0).any():
             raise GeometryError(f"boundary group '{name}' has no elements or loose nodes")
         groups[name] = index[facets]
 
@@ -266,7 +275,32 @@ def to_mesh(gmsh, dim: int, volume_tags, group_tags: dict, periodic=None,
     mesh = Mesh(points, cells, periodic=pairs,
                 groups={n: BoundaryGroup(n, f) for n, f in groups.items()})
     mesh.groups = _orient_groups(mesh, groups)
+    if quads:
+        mesh.groups = _with_quads(mesh, mesh.groups, quads)
     return mesh
+
+
+def _with_quads(mesh: Mesh, groups: dict, quads: dict) -> dict:
+    """The groups with their quad faces added, oriented as the topology's outward boundary quads;
+    every boundary quad must be in exactly one group (as _orient_groups checks the triangles)."""
+    bnd = mesh.topology.boundary_quads
+    names = list(quads)
+    faces = np.concatenate([quads[n] for n in names])
+    owner = np.repeat(np.arange(len(names)), [len(quads[n]) for n in names])
+    keys = np.sort(np.concatenate([bnd, faces]), axis=1)
+    _, inv, counts = np.unique(keys, axis=0, return_inverse=True, return_counts=True)
+    inv = inv.ravel()
+    nb = len(bnd)
+    if len(faces) != nb or not (counts == 2).all():
+        raise GeometryError("the named boundary groups do not partition the mesh's boundary quads")
+    where = np.empty(len(counts), dtype=np.int64)
+    where[inv[:nb]] = np.arange(nb)
+    oriented = bnd[where[inv[nb:]]]
+    out = dict(groups)
+    for k, n in enumerate(names):
+        g = groups[n]
+        out[n] = BoundaryGroup(n, g.facets, quads=oriented[owner == k])
+    return out
 
 
 def _orient_groups(mesh: Mesh, groups: dict) -> dict:

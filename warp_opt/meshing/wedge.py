@@ -47,7 +47,8 @@ def wedge_cascade_mesh(pitch: float, span: float, chord: float, wedge_angle_deg:
                        h: float | None = None, h_blade: float | None = None,
                        growth: float = 1.2, size_factor: float = 1.0,
                        algorithm: str = "hxt", optimize_netgen: bool = False,
-                       threads: int = 1, seed: int = 1, options: dict | None = None) -> Mesh:
+                       threads: int = 1, seed: int = 1, options: dict | None = None,
+                       boundary_layer: dict | None = None) -> Mesh:
     """Tetrahedral mesh of one passage of a cascade of wedges between flat end walls.
 
     The blade is the :func:`wedge_profile` triangle (LE at the origin) extruded
@@ -59,6 +60,9 @@ def wedge_cascade_mesh(pitch: float, span: float, chord: float, wedge_angle_deg:
     size at the blade (default h), growing by ``growth`` per element; both
     times ``size_factor``; the tetrahedron count scales like ``size_factor ** -3``.
     algorithm, optimize_netgen, threads, seed, options : as for :func:`duct_mesh`.
+    boundary_layer : {first_height, ratio, thickness}: prism layers on the blade, extruded from its
+        surface mesh along the nodes' normals (:func:`layer_heights` gives the layers); the rest
+        of the passage stays tetrahedra.  The hub and shroud then also hold the layer's side quads.
 
     Returns a Mesh with groups ``blade``, ``hub``, ``shroud``, ``inlet``,
     ``outlet``, ``periodic_lower``, ``periodic_upper``, one PeriodicPair (edge
@@ -89,6 +93,30 @@ def wedge_cascade_mesh(pitch: float, span: float, chord: float, wedge_angle_deg:
     info = {"kind": "wedge_cascade", "algorithm": algorithm, "h": size, "h_blade": size_blade,
             "size_factor": size_factor, "threads": threads}
     y0 = -0.5 * pitch
+    if boundary_layer is not None:
+        heights = layer_heights(boundary_layer)
+        # the layer's top lies a thickness off the wedge (off its sharp edges too, along their
+        # bisectors): it must stay clear of the inlet, outlet and periodic faces
+        top = heights[-1]
+        if (tri[:, 0].min() - top <= x_inlet + margin or tri[:, 0].max() + top >= x_outlet - margin
+                or np.abs(tri[:, 1]).max() + top >= 0.5 * pitch - margin):
+            raise GeometryError(f"the boundary layer ({top:.6g} thick) does not fit between the wedge "
+                                "and the passage's inlet, outlet and periodic faces")
+        info["boundary_layer"] = {**boundary_layer, "layers": len(heights)}
+        with gmsh_model("wedge cascade", opts) as gmsh:
+            volumes, groups, upper = _layered_geometry(gmsh, tri, heights, pitch, span, x_inlet, x_outlet)
+            start = time.perf_counter()
+            if size_blade < size:
+                threshold_field(gmsh, 2, groups["blade"], size_blade, size, growth,
+                                 sampling=int(min(100, max(10, math.ceil(2 * span / size_blade)))),
+                                 plateau=size_blade)
+            gmsh.model.mesh.setPeriodic(2, upper, groups["periodic_lower"],
+                                        translation_matrix((0.0, pitch, 0.0)))
+            gmsh.model.mesh.generate(3)
+            seconds = time.perf_counter() - start
+            mesh = to_mesh(gmsh, 3, volumes, groups,
+                            periodic=("periodic_lower", "periodic_upper", upper, (0.0, float(pitch), 0.0)))
+        return finish(mesh, seconds, info)
     with gmsh_model("wedge cascade", opts) as gmsh:
         occ = gmsh.model.occ
         box = occ.addBox(x_inlet, y0, 0.0, x_outlet - x_inlet, pitch, span)
@@ -139,3 +167,121 @@ def wedge_cascade_mesh(pitch: float, span: float, chord: float, wedge_angle_deg:
                         periodic=("periodic_lower", "periodic_upper", groups["periodic_upper"],
                                   (0.0, float(pitch), 0.0)))
     return finish(mesh, seconds, info)
+
+
+LAYER_KEYS = ("first_height", "ratio", "thickness")
+
+
+def layer_heights(bl: dict) -> list:
+    """The cumulative heights of the prism layers of bl = {first_height, ratio, thickness}: the
+    first first_height thick, each next one ratio times the last, stacked until their total
+    reaches the thickness (so it ends at or just above it, as the 2D BoundaryLayer field does)."""
+    if not isinstance(bl, dict):
+        raise InputError(f"boundary_layer must be a table {{first_height, ratio, thickness}}, got {bl!r}")
+    unknown, missing = sorted(set(bl) - set(LAYER_KEYS)), sorted(set(LAYER_KEYS) - set(bl))
+    if unknown or missing:
+        # quads is the 2D key: in 3D the layer is prisms
+        raise InputError("wedge3d boundary_layer: "
+                         + "; ".join(([f"unknown key(s) {', '.join(unknown)}"] if unknown else [])
+                                     + ([f"missing {', '.join(missing)}"] if missing else []))
+                         + " (keys: first_height, ratio, thickness; the 3D layer is prisms)")
+    for key in LAYER_KEYS:
+        v = bl[key]
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v <= 0:
+            raise InputError(f"boundary_layer {key} must be a positive number, got {v!r}")
+    h, r, t = float(bl["first_height"]), float(bl["ratio"]), float(bl["thickness"])
+    if r < 1.0:
+        raise InputError(f"boundary_layer ratio must be at least 1, got {r}")
+    if h >= t:
+        raise InputError("boundary_layer first_height must be smaller than its thickness")
+    out = [h]
+    while out[-1] < t * (1.0 - 1e-12):
+        if len(out) >= 1000:
+            raise InputError(f"boundary_layer needs more than 1000 layers (first height {h}, ratio {r}, "
+                             f"thickness {t})")
+        out.append(out[-1] + h * r ** len(out))
+    return out
+
+
+def _layered_geometry(gmsh, tri, heights, pitch, span, x_inlet, x_outlet):
+    """The passage with prism layers on the wedge, in gmsh's built-in kernel (extrudeBoundaryLayer
+    works there only): (volumes, groups, periodic_upper surfaces).
+
+    The layer is extruded from the blade's surface mesh along its nodes' normals, so its top and
+    its side faces on the end walls are meshed by the extrusion; the hub and shroud are the end
+    planes with the layer's footprint cut out, plus the layer's side faces (quads) in the same plane.
+    """
+    g = gmsh.model.geo
+    y0 = -0.5 * pitch
+
+    # the box's lines first, those of the lower periodic face before the upper one's: with a boundary
+    # layer gmsh meshes the curves a second time, in tag order, and an upper curve meshed as a copy
+    # of a lower one of higher tag copied the lower one's stale first mesh ("Can't find periodic
+    # counterpart of mesh edge", measured)
+    corner = {(i, j, k): g.addPoint((x_inlet, x_outlet)[i], (y0, y0 + pitch)[j], (0.0, span)[k])
+              for j in (0, 1) for i in (0, 1) for k in (0, 1)}
+    lines: dict = {}
+
+    def line(a, b):
+        if (b, a) in lines:
+            return -lines[(b, a)]
+        if (a, b) not in lines:
+            lines[(a, b)] = g.addLine(corner[a], corner[b])
+        return lines[(a, b)]
+
+    for j in (0, 1):
+        ring = [(0, j, 0), (1, j, 0), (1, j, 1), (0, j, 1)]
+        for a, b in zip(ring, ring[1:] + ring[:1]):
+            line(a, b)
+
+    def face(ring, holes=()):
+        loops = [g.addCurveLoop([line(a, b) for a, b in zip(ring, ring[1:] + ring[:1])])]
+        loops += [g.addCurveLoop(h, reorient=True) for h in holes]
+        return g.addPlaneSurface(loops)
+
+    # the blade: the wedge's three faces, their loops counter-clockwise seen from outside, so
+    # that positive heights extrude into the fluid
+    b0 = [g.addPoint(x, y, 0.0) for x, y in tri]
+    b1 = [g.addPoint(x, y, span) for x, y in tri]
+    bot = [g.addLine(b0[i], b0[(i + 1) % 3]) for i in range(3)]
+    top = [g.addLine(b1[i], b1[(i + 1) % 3]) for i in range(3)]
+    ver = [g.addLine(b0[i], b1[i]) for i in range(3)]
+    blade = [g.addPlaneSurface([g.addCurveLoop([bot[i], ver[(i + 1) % 3], -top[i], -ver[i]])])
+             for i in range(3)]
+    ext = g.extrudeBoundaryLayer([(2, s) for s in blade], [1] * len(heights), list(heights), True)
+    layer = [t for d, t in ext if d == 3]
+    tops = [ext[i - 1][1] for i in range(len(ext)) if ext[i][0] == 3]   # each volume follows its top
+    g.synchronize()
+
+    def bnd(s):
+        return {abs(c) for _, c in gmsh.model.getBoundary([(2, s)], oriented=False)}
+
+    # the extruded entities have no geometry before they are meshed (no bounding box): the side
+    # faces on the end walls are found by their curves, those extruded from the blade's end edges
+    sides = sorted({t for d, t in ext if d == 2} - set(tops))
+    hub_sides = [s for s in sides if bnd(s) & set(bot)]
+    shroud_sides = [s for s in sides if bnd(s) & set(top)]
+    rim = {abs(c) for _, c in gmsh.model.getBoundary([(2, t) for t in tops], combined=True, oriented=False)}
+    hub_rim = sorted(set().union(*map(bnd, hub_sides)) & rim)
+    shroud_rim = sorted(set().union(*map(bnd, shroud_sides)) & rim)
+    if len(hub_sides) != 3 or len(shroud_sides) != 3 or len(hub_rim) != 3 or len(shroud_rim) != 3:
+        raise GeometryError("could not identify the boundary layer's faces on the end walls")
+
+    faces = {
+        "inlet": face([(0, 0, 0), (0, 1, 0), (0, 1, 1), (0, 0, 1)]),
+        "outlet": face([(1, 0, 0), (1, 1, 0), (1, 1, 1), (1, 0, 1)]),
+        "periodic_lower": face([(0, 0, 0), (1, 0, 0), (1, 0, 1), (0, 0, 1)]),
+        "periodic_upper": face([(0, 1, 0), (1, 1, 0), (1, 1, 1), (0, 1, 1)]),
+        "hub": face([(0, 0, 0), (1, 0, 0), (1, 1, 0), (0, 1, 0)], [hub_rim]),
+        "shroud": face([(0, 0, 1), (1, 0, 1), (1, 1, 1), (0, 1, 1)], [shroud_rim]),
+    }
+    core = g.addVolume([g.addSurfaceLoop(list(faces.values()) + tops)])
+    g.synchronize()
+    groups = {"blade": blade, "hub": [faces["hub"], *hub_sides], "shroud": [faces["shroud"], *shroud_sides],
+              "inlet": [faces["inlet"]], "outlet": [faces["outlet"]],
+              "periodic_lower": [faces["periodic_lower"]], "periodic_upper": [faces["periodic_upper"]]}
+    for name, tags in groups.items():
+        gmsh.model.addPhysicalGroup(2, tags, name=name)
+    volumes = [core, *layer]
+    gmsh.model.addPhysicalGroup(3, volumes, name="fluid")
+    return volumes, groups, groups["periodic_upper"]
