@@ -232,14 +232,15 @@ def find_layers(mesh, groups=None) -> list[Layer]:
             stop[wall] = True
         ptr, flat = _walk(x, top.node_ptr, top.node_adj, stop, wall, nrm[ok], COS_MIN,
                           GROWTH[0], GROWTH[1], 1000)
-        cols = np.split(flat, ptr[1:-1])
-        steps = np.array([len(c) - 1 for c in cols])
-        if np.median(steps) < MIN_LAYERS:
+        # the columns are split out only for a layered wall: 16 000 small arrays took 0.07 s on the duct
+        length = np.diff(ptr)
+        if np.median(length - 1) < MIN_LAYERS:
             continue
-        first = np.array([c[1] if len(c) > 1 else -1 for c in cols])
+        first = np.where(length > 1, flat[np.minimum(ptr[:-1] + 1, len(flat) - 1)], -1)
         h1 = np.linalg.norm(x[first[first >= 0]] - x[wall[first >= 0]], axis=1)
         if np.median(h1) > MAX_FIRST * edge:
             continue
+        cols = np.split(flat, ptr[1:-1])
         heights = np.array([np.linalg.norm(x[c[-1]] - x[c[0]]) for c in cols])
         out.append(Layer(name, facets, wall, first, cols, float(np.percentile(heights, 90))))
     return out
