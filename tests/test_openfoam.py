@@ -378,3 +378,21 @@ def test_the_command_line_without_openfoam_says_how_to_install_it(passages, monk
     code = main(["evaluate", str(tmp_path / "passage.msh"), "--evaluator", "openfoam", "--inlet-angle", "40"])
     err = capsys.readouterr().err
     assert code == 2 and "apt-get install openfoam" in err and len(err.strip().splitlines()) == 1
+
+
+def test_a_warm_run_relaxes_less_and_its_cold_fallback_as_a_cold_run(tmp_path):
+    import re
+
+    from warp_opt.evaluate.openfoam import _reset
+    from warp_opt.evaluate.openfoam.dictionaries import COLD_SOLUTION, WARM_SOLUTION, Physics, fv_solution, write_case
+
+    def relaxation(text):
+        return [float(v) for v in re.findall(r'(?m)^\s+(?:U|"\.\*")\s+([\d.]+);', text)]
+
+    assert relaxation(fv_solution()) == [COLD_SOLUTION["relaxation"], COLD_SOLUTION["turbulence_relaxation"]]
+    assert relaxation(fv_solution(warm=True)) == [WARM_SOLUTION["relaxation"], WARM_SOLUTION["turbulence_relaxation"]]
+    assert WARM_SOLUTION["relaxation"] > COLD_SOLUTION["relaxation"]
+    write_case(tmp_path, Physics(40.0), 10, (), warm=True)
+    assert relaxation((tmp_path / "system" / "fvSolution").read_text()) == relaxation(fv_solution(warm=True))
+    _reset(tmp_path, Physics(40.0), ())   # the failed warm start's retry is an ordinary cold run
+    assert (tmp_path / "system" / "fvSolution").read_text() == fv_solution()

@@ -17,8 +17,9 @@ Warm start: :meth:`OpenFOAMEvaluator.prepare` solves the base design once, cold,
 converged fields and face fluxes in the run directory (``openfoam_base/``); every design's run
 then starts from those fields, copied cell for cell (a morph keeps the mesh's topology, so cell
 ``i`` is cell ``i`` on every design), the velocity corrected by the inviscid velocity change
-from the base design to this one (``warm_correction``).  A warm start that fails is retried
-cold; the design's ``iterations`` count both.  A warm run converges by the same criterion as a
+from the base design to this one (``warm_correction``), and relaxes less than a cold run
+(:data:`.dictionaries.WARM_SOLUTION`).  A warm start that fails is retried cold, with the cold
+run's settings; the design's ``iterations`` count both.  A warm run converges by the same criterion as a
 cold one.
 
 Options (a case file's ``[evaluator]`` table, less its ``name``): see :data:`OPTIONS`.
@@ -44,7 +45,13 @@ import numpy as np
 from warp_opt import plotting
 from warp_opt.errors import InputError
 from warp_opt.evaluate import Evaluation, EvaluationError
-from warp_opt.evaluate.openfoam.dictionaries import TURBULENCE_MODELS, Physics, initial_fields, write_case
+from warp_opt.evaluate.openfoam.dictionaries import (
+    TURBULENCE_MODELS,
+    Physics,
+    fv_solution,
+    initial_fields,
+    write_case,
+)
 from warp_opt.evaluate.openfoam.fields import (
     chordwise,
     cp_sides,
@@ -289,6 +296,8 @@ class OpenFOAMEvaluator:
                 for f in fields.iterdir():
                     shutil.copy2(f, work / "0" / f.name)
                 self._correct(work, Path(base_dir), mesh, geometry, context)
+                # near its answer, with the cold retry behind it, a warm run takes larger steps (WARM_SOLUTION)
+                (work / "system" / "fvSolution").write_text(fv_solution(warm=True))
                 run = run_solver(work, criterion, physics.solved, self.max_iterations, self.timeout)
                 attempts.append(("warm", run))
                 if not run.converged:
@@ -405,6 +414,7 @@ def _reset(work: Path, physics: Physics, cyclic) -> None:
             shutil.rmtree(p)
     for name, text in initial_fields(physics, cyclic).items():
         (work / "0" / name).write_text(text)
+    (work / "system" / "fvSolution").write_text(fv_solution(warm=False))
 
 
 __all__ = ["OpenFOAMEvaluator", "OBJECTIVES", "OPTIONS", "INSTALL_HINT", "OpenFOAMMissing", "available",

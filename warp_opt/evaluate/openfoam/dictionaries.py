@@ -193,7 +193,16 @@ wallDist        {{ method meshWave; }}
     return _dict("dictionary", "fvSchemes", "system", body)
 
 
-def fv_solution() -> str:
+#: relaxation (momentum; k, omega, nuTilda) and inner relative tolerances of a cold run
+COLD_SOLUTION = {"relaxation": 0.9, "turbulence_relaxation": 0.9, "rel_tol": 0.01, "p_rel_tol": 0.01}
+#: a warm run starts near its answer and falls back to a cold one if it fails, so it can relax less:
+#: 0.93 took the first generation's median warm / cold iterations from 0.66 to 0.51 (0.92: 0.54,
+#: 0.94: 0.58, 0.95: 0.71 and 0.97: 1.25, oscillating; docs/openfoam.md)
+WARM_SOLUTION = {"relaxation": 0.93, "turbulence_relaxation": 0.93, "rel_tol": 0.01, "p_rel_tol": 0.01}
+
+
+def fv_solution(warm: bool = False) -> str:
+    o = WARM_SOLUTION if warm else COLD_SOLUTION
     body = """
 solvers
 {
@@ -202,14 +211,14 @@ solvers
         solver          GAMG;
         smoother        GaussSeidel;
         tolerance       1e-8;
-        relTol          0.01;     // 0.05 and 0.1 (the tutorials'): 10-20 % more SIMPLE iterations
+        relTol          {p_rel_tol:g};     // 0.05 and 0.1 (the tutorials'): 10-20 % more SIMPLE iterations
     }
     "(U|k|omega|nuTilda)"
     {
         solver          smoothSolver;
         smoother        symGaussSeidel;
         tolerance       1e-9;
-        relTol          0.01;
+        relTol          {rel_tol:g};
     }
 }
 SIMPLE
@@ -221,11 +230,13 @@ relaxationFactors
 {
     equations
     {
-        U               0.9;
-        ".*"            0.9;
+        U               {relaxation:g};
+        ".*"            {turbulence_relaxation:g};
     }
 }
 """
+    for key, value in o.items():
+        body = body.replace("{" + key + ":g}", f"{value:g}")
     return _dict("dictionary", "fvSolution", "system", body)
 
 
@@ -297,14 +308,14 @@ def initial_fields(physics: Physics, cyclic: tuple[str, str]) -> dict[str, str]:
 
 
 def write_case(case_dir, physics: Physics, max_iterations: int, cyclic: tuple[str, str],
-               fields: bool = True) -> None:
+               fields: bool = True, warm: bool = False) -> None:
     """system/, constant/ (not the polyMesh) and, with ``fields``, 0/."""
     d = Path(case_dir)
     for sub in ("system", "constant", "0"):
         (d / sub).mkdir(parents=True, exist_ok=True)
     (d / "system" / "controlDict").write_text(control_dict(max_iterations))
     (d / "system" / "fvSchemes").write_text(fv_schemes(physics.turbulence))
-    (d / "system" / "fvSolution").write_text(fv_solution())
+    (d / "system" / "fvSolution").write_text(fv_solution(warm))
     (d / "constant" / "turbulenceProperties").write_text(turbulence_properties(physics.turbulence))
     (d / "constant" / "transportProperties").write_text(transport_properties(physics.nu))
     if fields:
