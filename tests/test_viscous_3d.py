@@ -159,3 +159,14 @@ def test_case_morph_keeps_cells_valid_and_the_wall_spacing(tmp_path):
     lo, up = _nodes(f1["periodic_lower"]), _nodes(f1["periodic_upper"])
     key = {tuple(np.round(x, 9)) for x in p1[up]}
     assert len(lo) == len(up) and all(tuple(np.round(x + [0, 1.0, 0], 9)) in key for x in p1[lo])
+
+
+def test_zero_shift_returns_the_mesh_bit_for_bit():
+    from warp_opt.cases import build_case
+    from warp_opt.morph import Morpher
+    case = load_case(CASE)
+    case.tables["design"]["target_gap"] = 0.0
+    case.tables["mesh"]["size"] = 1.0
+    built = build_case(case)
+    result = Morpher(built.mesh, built.treatment, min_quality=case.min_quality).morph(built.motion)
+    assert result.report.valid and np.array_equal(result.mesh.points, built.mesh.points)

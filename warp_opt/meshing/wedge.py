@@ -116,6 +116,13 @@ def wedge_cascade_mesh(pitch: float, span: float, chord: float, wedge_angle_deg:
             seconds = time.perf_counter() - start
             mesh = to_mesh(gmsh, 3, volumes, groups,
                             periodic=("periodic_lower", "periodic_upper", upper, (0.0, float(pitch), 0.0)))
+        # the layer's nodes on the end walls sit off their planes by rounding (gmsh's normals have
+        # z components of 1e-17): put them on, so that sliding them back is no motion and a zero
+        # design returns the mesh bit for bit
+        x = mesh.points.copy()
+        x[mesh.group("hub").nodes, 2] = 0.0
+        x[mesh.group("shroud").nodes, 2] = span
+        mesh = mesh.with_points(x)
         return finish(mesh, seconds, info)
     with gmsh_model("wedge cascade", opts) as gmsh:
         occ = gmsh.model.occ
