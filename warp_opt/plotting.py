@@ -47,7 +47,7 @@ def mesh_before_after(initial, final, q0, q1, path, zoom=None, zoom_radius=None,
     fig.colorbar(tpc, ax=list(axes), shrink=0.7, label="mean-ratio quality")
     if title:
         fig.suptitle(title)
-    save(fig, path)
+    return save(fig, path)
 
 
 def quality_histograms(series: dict, path, title="Quality distributions (paper Fig. 6)"):
@@ -63,7 +63,7 @@ def quality_histograms(series: dict, path, title="Quality distributions (paper F
     ax.set_yscale("log")
     ax.set_title(title)
     ax.legend(fontsize=8, loc="upper left")
-    save(fig, path)
+    return save(fig, path)
 
 
 def inverted_history(histories: dict, path, title="Inverted elements per smoothing sweep"):
@@ -77,13 +77,14 @@ def inverted_history(histories: dict, path, title="Inverted elements per smoothi
     ax.set_yscale("symlog", linthresh=1)
     ax.set_title(title)
     ax.legend(fontsize=8)
-    save(fig, path)
+    return save(fig, path)
 
 
 def _cut_polygons(mesh, axis: int, value: float):
-    """Intersection polygons of the tetrahedra with the plane x[axis] = value, and their cell ids."""
+    """Intersection polygons of the tetrahedra with the plane x[axis] = value, and their cell ids
+    (a prism or pyramid cut as the tetrahedra that tile it once)."""
     p = mesh.points
-    c = mesh.cells
+    c, owner = mesh.triangulation()
     s = p[c, axis] - value                                    # (M, 4) signed distances
     crossing = (s.min(axis=1) < 0) & (s.max(axis=1) > 0)
     ids = np.flatnonzero(crossing)
@@ -102,7 +103,7 @@ def _cut_polygons(mesh, axis: int, value: float):
         centre = pts.mean(axis=0)
         order = np.argsort(np.arctan2(pts[:, 1] - centre[1], pts[:, 0] - centre[0]))
         polys.append(pts[order])
-    return polys, ids, other
+    return polys, owner[ids], other
 
 
 def planar_cut(mesh, q, axis, value, path, title=""):
@@ -121,7 +122,7 @@ def planar_cut(mesh, q, axis, value, path, title=""):
     ax.set_ylabel("xyz"[other[1]])
     ax.set_title(title or f"cut at {axis} = {value:g}", fontsize=9)
     fig.colorbar(coll, ax=ax, shrink=0.8, label="mean-ratio quality")
-    save(fig, path)
+    return save(fig, path)
 
 
 # -- optimisation runs -------------------------------------------------------------------------
