@@ -118,6 +118,7 @@ def solve(text: str, tmp: Path, name: str, potential: bool = True, separation: b
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", default=str(Path(__file__).resolve().parents[1] / "generated"))
+    ap.add_argument("--figures", default=str(Path(__file__).resolve().parents[1] / "figures"))
     args = ap.parse_args(argv)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -168,7 +169,51 @@ def main(argv=None) -> int:
             print(f"  {key}: outlet angle {report[key]['angle_difference']:+.3f} deg, "
                   f"loss {100 * report[key]['loss_ratio']:+.2f} %")
     (out / "openfoam_wall_layer.json").write_text(json.dumps(report, indent=1, default=float))
+    figure(report, Path(args.figures) / "openfoam_wall_layer.png")
     return 0
+
+
+def figure(report: dict, path: Path) -> None:
+    """Left: the outlet angle above the inviscid one per blade, mesh and model; right: the wall-layer meshes."""
+    from matplotlib.figure import Figure
+
+    from warp_opt.plotting import save
+
+    fig = Figure(figsize=(11, 4.2))
+    ax1, ax2 = fig.subplots(1, 2)
+    dev = report["deviation"]
+    groups = [("README blade, 38 deg", "readme"), ("18-deg camber, 30 deg", "light")]
+    x = np.arange(len(groups))
+    for j, (mesh, model, label) in enumerate((("triangles", "kOmegaSST", "SST, triangles"),
+                                              ("wall_layer", "kOmegaSST", "SST, wall layer"),
+                                              ("triangles", "SpalartAllmaras", "SA, triangles"),
+                                              ("wall_layer", "SpalartAllmaras", "SA, wall layer"))):
+        vals = [dev[f"{key} {mesh} {model}"].get("above_inviscid_deg", np.nan) for _, key in groups]
+        ax1.bar(x + (j - 1.5) * 0.2, vals, 0.2, label=label)
+    ax1.axhspan(-0.5, 4.0, color="0.9", zorder=0, label="-0.5 to +4 deg")
+    ax1.set_xticks(x, [g for g, _ in groups], fontsize=9)
+    ax1.set_ylabel("RANS outlet angle - inviscid (deg)")
+    ax1.grid(True, axis="y", alpha=0.3)
+    ax1.legend(fontsize=8)
+    g = report["grid"]
+    cells = [m["cells"] for m in g["meshes"]]
+    ax2.plot(cells, [m["loss_coefficient"] for m in g["meshes"]], "o-", color="C0", label="loss")
+    if g["loss"].get("extrapolated") is not None:
+        ax2.axhline(g["loss"]["extrapolated"], color="C0", ls=":",
+                    label=f"Richardson {g['loss']['extrapolated']:.5f} (order {g['loss']['order']:.2f})")
+    ax2.set_xscale("log")
+    ax2.set_xlabel("cells")
+    ax2.set_ylabel("loss coefficient")
+    ax2.grid(True, alpha=0.3)
+    twin = ax2.twinx()
+    twin.plot(cells, [m["outlet_angle_deg"] for m in g["meshes"]], "s--", color="C1", label="outlet angle")
+    twin.set_ylabel("outlet angle (deg)")
+    lines = ax2.get_legend_handles_labels()
+    more = twin.get_legend_handles_labels()
+    ax2.legend(lines[0] + more[0], lines[1] + more[1], fontsize=8)
+    fig.suptitle("k-omega SST on triangles and on a quadrilateral wall layer (y+ 1); three wall-layer meshes",
+                 fontsize=10)
+    save(fig, path)
 
 
 if __name__ == "__main__":
