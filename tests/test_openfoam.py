@@ -396,3 +396,26 @@ def test_a_warm_run_relaxes_less_and_its_cold_fallback_as_a_cold_run(tmp_path):
     assert relaxation((tmp_path / "system" / "fvSolution").read_text()) == relaxation(fv_solution(warm=True))
     _reset(tmp_path, Physics(40.0), ())   # the failed warm start's retry is an ordinary cold run
     assert (tmp_path / "system" / "fvSolution").read_text() == fv_solution()
+
+
+def test_the_inviscid_velocity_of_a_wall_layer_passage_is_per_cell(tmp_path):
+    """Quadrilaterals in the wall layer: one velocity per polyMesh cell, the inflow's and the outflow's angles."""
+    from warp_opt.cases import base_geometry, base_mesh, load_case
+    from warp_opt.evaluate.openfoam import potential_velocity
+    from warp_opt.evaluate.potential import PotentialEvaluator
+
+    text = CASE.format(design="").replace(
+        "n_points = 300", "n_points = 300\nboundary_layer = { first_height = 1e-3, ratio = 1.3, thickness = 0.01, "
+                          "quads = true }")
+    (tmp_path / "wall.toml").write_text(text)
+    case = load_case(tmp_path / "wall.toml")
+    geometry = base_geometry(case)
+    mesh = base_mesh(case, geometry)
+    assert mesh.is_mixed
+    velocity = potential_velocity(mesh, geometry, 40.0)
+    assert velocity.shape == (passage_polymesh(mesh).n_cells, 2)
+    centres = mesh.cell_centroids()
+    outlet = PotentialEvaluator(inlet_angle=40.0).solve(mesh, geometry).outlet_angle_deg
+    for near, angle in ((centres[:, 0] < -0.9, 40.0), (centres[:, 0] > 1.9, outlet)):
+        u, v = velocity[near].mean(axis=0)
+        assert math.degrees(math.atan2(v, u)) == pytest.approx(angle, abs=0.05)
