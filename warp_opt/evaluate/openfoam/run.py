@@ -65,7 +65,7 @@ def run_tool(args: list, case_dir, timeout: float, log_name: str) -> str:
     log = Path(case_dir) / log_name
     with open(log, "w") as out:
         proc = subprocess.Popen([find_tool(args[0]), *args[1:]], cwd=case_dir, stdout=out, stderr=subprocess.STDOUT,
-                                stdin=subprocess.DEVNULL, env=openfoam_env(), start_new_session=True)
+                                stdin=subprocess.DEVNULL, env=openfoam_env(), process_group=0)
         try:
             proc.wait(timeout=timeout)
         except subprocess.TimeoutExpired:
@@ -314,7 +314,7 @@ def run_solver(case_dir, criterion: Convergence, fields: tuple, max_iterations: 
     log = open(case_dir / f"log.{application}", "w")
     proc = subprocess.Popen([exe, "-case", str(case_dir)], cwd=case_dir, stdout=subprocess.PIPE,
                             stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, env=openfoam_env(),
-                            start_new_session=True, text=True, bufsize=1)
+                            process_group=0, text=True, bufsize=1)
     timed_out = []
     timer = threading.Timer(timeout, lambda: (timed_out.append(True), _kill_quietly(proc)))
     timer.daemon = True
