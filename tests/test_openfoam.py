@@ -383,7 +383,7 @@ def test_the_command_line_without_openfoam_says_how_to_install_it(passages, monk
 def test_a_warm_run_relaxes_less_and_its_cold_fallback_as_a_cold_run(tmp_path):
     import re
 
-    from warp_opt.evaluate.openfoam import _reset
+    from warp_opt.evaluate.openfoam import reset_to_cold
     from warp_opt.evaluate.openfoam.dictionaries import COLD_SOLUTION, WARM_SOLUTION, Physics, fv_solution, write_case
 
     def relaxation(text):
@@ -394,7 +394,7 @@ def test_a_warm_run_relaxes_less_and_its_cold_fallback_as_a_cold_run(tmp_path):
     assert WARM_SOLUTION["relaxation"] > COLD_SOLUTION["relaxation"]
     write_case(tmp_path, Physics(40.0), 10, (), warm=True)
     assert relaxation((tmp_path / "system" / "fvSolution").read_text()) == relaxation(fv_solution(warm=True))
-    _reset(tmp_path, Physics(40.0), ())   # the failed warm start's retry is an ordinary cold run
+    reset_to_cold(tmp_path, Physics(40.0), ())   # the failed warm start's retry is an ordinary cold run
     assert (tmp_path / "system" / "fvSolution").read_text() == fv_solution()
 
 

@@ -281,3 +281,26 @@ def test_a_wall_layer_design_is_feasible_by_the_relative_rule(tmp_path):
     rec = problem.evaluate_design(x).record
     assert rec["valid"], rec["reason"]
     assert rec["G"][1] <= 0.0 and rec["quality"]["min"] < problem.case.min_quality
+
+
+def test_a_wall_layer_run_keeps_its_base_mesh_for_resumes(tmp_path, monkeypatch):
+    """gmsh's boundary-layer meshing numbers its nodes differently on every call, so a wall-layer run
+    keeps the base mesh it started with: a resume (a new process: no cached context) morphs that one
+    and is accepted, and the run's base mesh is the one stored."""
+    from warp_opt import CascadeProblem, run_optimization
+    from warp_opt.optimize import context as context_module
+    text = (Path(__file__).resolve().parents[1] / "cases" / "compressor_cascade.toml").read_text()
+    text = text.replace("[mesh]\n", "[mesh]\nboundary_layer = { first_height = 1e-4, ratio = 1.3, thickness = 0.02 }\n", 1)
+    text = re.sub(r"^size = .*$", "size = 2.5", text, flags=re.M)
+    case = tmp_path / "layered.toml"
+    case.write_text(text)
+    run = tmp_path / "run"
+    first = run_optimization(CascadeProblem(case), run, pop_size=4, generations=1, seed=3)
+    assert (run / "base_mesh.pkl").is_file() and first.evaluations == 4
+    monkeypatch.setattr(context_module, "_CONTEXTS", type(context_module._CONTEXTS)())
+    again = CascadeProblem(case)
+    resumed = run_optimization(again, run, pop_size=4, generations=1, seed=3, resume=True)
+    assert resumed.evaluations == 4 and resumed.computed == 0          # accepted, and nothing recomputed
+    assert np.array_equal(resumed.F, first.F)
+    fresh = CascadeProblem(case).context.mesh          # meshed again: not the same numbering
+    assert not np.array_equal(fresh.points, again.context.mesh.points)

@@ -104,6 +104,7 @@ def _optimize(args, console) -> int:
     from warp_opt.optimize.parallel import make_runner
     from warp_opt.optimize.problem import CascadeProblem
     from warp_opt.optimize.progress import Progress
+    from warp_opt.optimize.store import read_run
 
     t0 = time.perf_counter()
     case = load_case(args.case)
@@ -114,6 +115,8 @@ def _optimize(args, console) -> int:
     with make_runner(args.workers, args.scheduler) as runner:
         _dashboard(runner, console)
         problem = CascadeProblem(case, elementwise_runner=runner, workdir=directory / "work")
+        if args.resume or read_run(directory) is None:    # a taken --out is refused by run_optimization
+            problem.keep_base_mesh(directory)
         problem.prepare()
         with Progress(f"optimize {case.name}", not (args.json or args.quiet)) as bar:
             console.bar = bar
@@ -231,6 +234,7 @@ def _sweep(args, console) -> int:
     with make_runner(args.workers, args.scheduler) as runner:
         _dashboard(runner, console)
         problem = CascadeProblem(case, elementwise_runner=runner, workdir=directory / "work")
+        problem.keep_base_mesh(directory)
         problem.prepare()
         directory.mkdir(parents=True, exist_ok=True)
         write_run(directory, {"kind": "sweep", "version": __version__, "case_path": str(case.path),

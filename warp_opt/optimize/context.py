@@ -3,6 +3,8 @@ mesh, the Morpher (topology, units, weights and the predictor's factorisation ca
 and the evaluator; a few per process, keyed by the case's settings."""
 from __future__ import annotations
 
+import os
+import pickle
 import time
 from collections import OrderedDict
 
@@ -10,7 +12,22 @@ from warp_opt.cases import Case, base_geometry, base_mesh
 from warp_opt.evaluate import get_evaluator
 from warp_opt.mesh.modes import treatment_for_mode
 from warp_opt.morph import Morpher
+from warp_opt.util.atomic import atomic_write_bytes
 from warp_opt.util.hashing import array_digest
+
+#: the base mesh a run keeps when gmsh would not give it again (see reproducible_base_mesh)
+BASE_MESH_FILE = "base_mesh.pkl"
+
+
+def reproducible_base_mesh(case: Case) -> bool:
+    """False for a case whose base mesh gmsh does not give twice alike: its boundary-layer meshing
+    numbers the nodes differently on every call (coordinates 2e-12 apart), in one process or two."""
+    return not case.table("mesh").get("boundary_layer")
+
+
+def save_base_mesh(mesh, path) -> None:
+    """Keep a run's base mesh (pickled, atomically) for its workers and resumes."""
+    atomic_write_bytes(path, pickle.dumps(mesh, protocol=pickle.HIGHEST_PROTOCOL))
 
 
 def mesh_digest(mesh) -> str:
@@ -21,11 +38,17 @@ def mesh_digest(mesh) -> str:
 class Context:
     """What a process builds once per case: base geometry and mesh, Morpher, evaluator."""
 
-    def __init__(self, case: Case, evaluator_name: str, evaluator_options: dict, evaluator=None):
-
+    def __init__(self, case: Case, evaluator_name: str, evaluator_options: dict, evaluator=None,
+                 mesh_file: str | None = None):
+        """mesh_file : the run's own base mesh (see :func:`save_base_mesh`), used instead of meshing
+        again when this process can read it."""
         t0 = time.perf_counter()
         self.base = base_geometry(case)
-        self.mesh = base_mesh(case, self.base)
+        if mesh_file is not None and os.path.isfile(mesh_file):
+            with open(mesh_file, "rb") as f:
+                self.mesh = pickle.load(f)
+        else:
+            self.mesh = base_mesh(case, self.base)
         self.treatment = treatment_for_mode(self.mesh, case.mode)
         morph = case.table("morph")
         self.morpher = Morpher(self.mesh, self.treatment, min_quality=case.min_quality,

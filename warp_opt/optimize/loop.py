@@ -116,6 +116,7 @@ def run_optimization(problem: CascadeProblem, directory, *, algorithm: str | Non
         else ("n_gen", settings["generations"])
     algo, wrap = build_algorithm(settings["algorithm"], settings["pop_size"], problem.n_obj, spec.options,
                                  penalty=spec.penalty)
+    problem.keep_base_mesh(directory)
     if problem.expected_digest is None:
         problem.prepare()
     current = run_description(problem, settings)

@@ -43,6 +43,7 @@ import math
 import time
 import traceback
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 from pymoo.core.problem import ElementwiseProblem, LoopedElementwiseEvaluation
@@ -52,7 +53,7 @@ from warp_opt.cases.cascade2d import perturbs_base
 from warp_opt.errors import GeometryError, InfeasibleDesign, InputError, WarpOptError
 from warp_opt.evaluate import EvaluationError, get_evaluator
 from warp_opt.geometry import check_finite, crossings, gap_to_curve
-from warp_opt.optimize.context import Context, context_for
+from warp_opt.optimize.context import BASE_MESH_FILE, Context, context_for, reproducible_base_mesh, save_base_mesh
 from warp_opt.optimize.spec import (
     DERIVED,
     ERROR,
@@ -140,6 +141,7 @@ class CascadeProblem(ElementwiseProblem):
             [case.mode, case.min_quality, case.tables, self.evaluator_name], sort_keys=True, default=str))
         self._probe = probe      # becomes this process's evaluator if the context is built here
         self._context: Context | None = None
+        self.base_mesh_file: str | None = None    # the run's own base mesh (keep_base_mesh)
 
     def _select(self, wanted, available, what) -> tuple[str, ...]:
         if wanted is None:
@@ -163,9 +165,24 @@ class CascadeProblem(ElementwiseProblem):
         """Base geometry and mesh, Morpher and evaluator of this process (built at first use)."""
         if self._context is None:
             probe = self._probe
-            self._context = context_for(self._key, lambda: Context(
-                self.case, self.evaluator_name, self.evaluator_options, probe))
+            self._context = context_for(self._key + (self.base_mesh_file or ""), lambda: Context(
+                self.case, self.evaluator_name, self.evaluator_options, probe, self.base_mesh_file))
         return self._context
+
+    def keep_base_mesh(self, run_dir) -> None:
+        """For a case whose base mesh gmsh does not reproduce (a boundary layer), the run keeps the
+        one it started with in ``run_dir``; this process, the workers and every resume morph that
+        one instead of meshing again.  Call before :meth:`prepare`; other cases need nothing."""
+        if reproducible_base_mesh(self.case):
+            return
+        path = Path(run_dir) / BASE_MESH_FILE
+        if not path.is_file():
+            path.parent.mkdir(parents=True, exist_ok=True)
+            save_base_mesh(self.context.mesh, path)
+        if self.base_mesh_file != str(path):
+            self.base_mesh_file = str(path)
+            self._context = None
+            self.expected_digest = None
 
     def prepare(self) -> Context:
         """Build the context now (in the main process) and record its base-mesh digest, so that

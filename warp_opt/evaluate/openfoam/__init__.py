@@ -302,7 +302,7 @@ class OpenFOAMEvaluator:
                 attempts.append(("warm", run))
                 if not run.converged:
                     log.info("warm start failed (%s): solving cold", run.reason)
-                    _reset(work, physics, cyclic)
+                    reset_to_cold(work, physics, cyclic)
             if not attempts or not attempts[-1][1].converged:
                 run = run_solver(work, criterion, physics.solved, self.max_iterations, self.timeout)
                 attempts.append(("cold", run))
@@ -413,7 +413,7 @@ def _sides(mesh, geometry, edges: np.ndarray, blade_nodes=None):
     return int(loop[0]), int(loop[i_te]), np.maximum(a, b) <= i_te
 
 
-def _reset(work: Path, physics: Physics, cyclic) -> None:
+def reset_to_cold(work: Path, physics: Physics, cyclic) -> None:
     """Back to a cold start: no time directories but 0 (its fields the uniform initial ones); the
     warm attempt's log kept as ``log.simpleFoam.warm``."""
     if (work / "log.simpleFoam").is_file():
