@@ -1,9 +1,6 @@
 """The 2D periodic cascade passage around a blade contour (gmsh, triangles).
 
-Conventions: x is axial (inlet at low x), y pitchwise, the pitch vector is (0, pitch)
-(3D: (0, pitch, 0)); periodic pairs satisfy ``x[upper] = x[lower] + translation`` exactly
-(the upper nodes are snapped onto the translated lower ones after gmsh copied them by the
-affine transform).
+The package's conventions hold (:mod:`warp_opt.meshing`).
 """
 from __future__ import annotations
 

@@ -1,10 +1,7 @@
 """The 3D wedge cascade of the paper's section 6: a wedge spanning a periodic channel
 between flat end walls (gmsh, tetrahedra).
 
-Conventions: x is axial (inlet at low x), y pitchwise, the pitch vector is (0, pitch)
-(3D: (0, pitch, 0)); periodic pairs satisfy ``x[upper] = x[lower] + translation`` exactly
-(the upper nodes are snapped onto the translated lower ones after gmsh copied them by the
-affine transform).
+The package's conventions hold (:mod:`warp_opt.meshing`).
 """
 from __future__ import annotations
 
