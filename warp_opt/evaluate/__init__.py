@@ -14,11 +14,40 @@ design; the Problem turns that into an infeasible design, never a crash.
 """
 from __future__ import annotations
 
+import os
+import shutil
+import tempfile
+import time
 from dataclasses import dataclass, field
 from importlib import import_module
+from pathlib import Path
 from typing import Any, Protocol
 
 from warp_opt.errors import InputError, WarpOptError
+
+
+def select_objectives(objectives, known) -> tuple[str, ...]:
+    """An evaluator's ``objectives`` option (a name or a list of names) checked against ``known``."""
+    if isinstance(objectives, str):
+        objectives = [objectives]
+    objectives = tuple(objectives)
+    bad = [o for o in objectives if o not in known]
+    if bad or not objectives:
+        raise InputError(f"[evaluator] objectives: unknown {bad or 'empty list'} (known: {', '.join(known)})")
+    return objectives
+
+
+def design_directory(context: dict, workdir, prefix: str) -> Path:
+    """A fresh, empty directory for one design's files: ``context['name']`` under the run's work
+    directory (``context['workdir']``, else ``workdir``), or a temporary one when there is neither."""
+    root = context.get("workdir") or workdir
+    if root is None:
+        return Path(tempfile.mkdtemp(prefix=f"warp-opt-{prefix}-"))
+    d = Path(root) / context.get("name", f"{prefix}-{os.getpid()}-{time.monotonic_ns()}")
+    if d.exists():
+        shutil.rmtree(d)
+    d.mkdir(parents=True)
+    return d
 
 
 class EvaluationError(WarpOptError):

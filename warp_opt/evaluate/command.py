@@ -35,12 +35,11 @@ import shlex
 import shutil
 import signal
 import subprocess
-import tempfile
 import time
 from pathlib import Path
 
 from warp_opt.errors import InputError
-from warp_opt.evaluate import Evaluation, EvaluationError
+from warp_opt.evaluate import Evaluation, EvaluationError, design_directory
 from warp_opt.util.atomic import atomic_write_text
 
 MESH_FORMATS = ("su2", "msh", "cgns")
@@ -99,14 +98,7 @@ class CommandEvaluator:
 
     # -- one design ------------------------------------------------------------------
     def _directory(self, context: dict) -> Path:
-        root = context.get("workdir") or self.workdir
-        if root is None:
-            return Path(tempfile.mkdtemp(prefix="warp-opt-eval-"))
-        d = Path(root) / context.get("name", f"eval-{os.getpid()}-{time.monotonic_ns()}")
-        if d.exists():
-            shutil.rmtree(d)
-        d.mkdir(parents=True)
-        return d
+        return design_directory(context, self.workdir, "eval")
 
     def evaluate(self, mesh, geometry, context: dict) -> Evaluation:
         from warp_opt.io import write_mesh

@@ -24,7 +24,7 @@ import numpy as np
 
 from warp_opt import plotting
 from warp_opt.errors import InputError, WarpOptError
-from warp_opt.evaluate import Evaluation, EvaluationError
+from warp_opt.evaluate import Evaluation, EvaluationError, select_objectives
 from warp_opt.evaluate.potential_solver import KUTTA_HALF_WIDTH, PotentialSolution, solve_passage
 from warp_opt.util.atomic import atomic_write
 
@@ -67,13 +67,7 @@ class PotentialEvaluator:
         if (self.inlet_angle is None) == (self.mean_angle is None):
             raise InputError("[evaluator] the potential evaluator needs exactly one of inlet_angle and mean_angle "
                              "(degrees from the x axis)")
-        if isinstance(objectives, str):
-            objectives = [objectives]
-        objectives = tuple(objectives)
-        bad = [o for o in objectives if o not in OBJECTIVES]
-        if bad or not objectives:
-            raise InputError(f"[evaluator] objectives: unknown {bad or 'empty list'} (known: {', '.join(OBJECTIVES)})")
-        self.objective_names = objectives
+        self.objective_names = select_objectives(objectives, OBJECTIVES)
         self._limits = {}
         for key, value in (("max_diffusion_ratio", max_diffusion_ratio), ("min_turning", min_turning)):
             if value is not None:

@@ -243,14 +243,19 @@ def _left_facets(mesh: Mesh, name: str) -> np.ndarray:
     return bnd[hit]
 
 
-def passage_setup(mesh: Mesh, le_node: int | None = None, te_node: int | None = None) -> PassageSetup:
-    """The :class:`PassageSetup` of this mesh, cached per topology (a morph reuses it)."""
+def require_passage(mesh: Mesh, not_2d: str) -> None:
+    """InputError unless mesh is 2D (``not_2d``: the message) with every group of a cascade passage."""
     if mesh.dim != 2:
-        raise InputError("the potential-flow evaluator needs a 2D triangle mesh")
+        raise InputError(not_2d)
     missing = [g for g in REQUIRED_GROUPS if g not in mesh.groups]
     if missing:
         raise InputError(f"the mesh lacks the boundary group(s) {', '.join(missing)} "
                          f"(it has: {', '.join(sorted(mesh.groups))})")
+
+
+def passage_setup(mesh: Mesh, le_node: int | None = None, te_node: int | None = None) -> PassageSetup:
+    """The :class:`PassageSetup` of this mesh, cached per topology (a morph reuses it)."""
+    require_passage(mesh, "the potential-flow evaluator needs a 2D triangle mesh")
     lower, upper, _ = periodic_pair(mesh)
     sig = _signature(mesh.group("blade").facets, mesh.group("inlet").facets, mesh.group("outlet").facets,
                      lower, upper, np.array([-1 if le_node is None else le_node,

@@ -280,26 +280,31 @@ def to_mesh(gmsh, dim: int, volume_tags, group_tags: dict, periodic=None,
     return mesh
 
 
-def _with_quads(mesh: Mesh, groups: dict, quads: dict) -> dict:
-    """The groups with their quad faces added, oriented as the topology's outward boundary quads;
-    every boundary quad must be in exactly one group (as _orient_groups checks the triangles)."""
-    bnd = mesh.topology.boundary_quads
-    names = list(quads)
-    faces = np.concatenate([quads[n] for n in names])
-    owner = np.repeat(np.arange(len(names)), [len(quads[n]) for n in names])
+def _partition(bnd: np.ndarray, parts: dict, what: str) -> dict:
+    """{name: its faces as the rows of ``bnd`` (the topology's outward boundary faces) with the same
+    nodes}; a GeometryError unless the parts hold every row of ``bnd`` exactly once."""
+    names = list(parts)
+    faces = np.concatenate([parts[n] for n in names])
+    owner = np.repeat(np.arange(len(names)), [len(parts[n]) for n in names])
     keys = np.sort(np.concatenate([bnd, faces]), axis=1)
     _, inv, counts = np.unique(keys, axis=0, return_inverse=True, return_counts=True)
     inv = inv.ravel()
     nb = len(bnd)
     if len(faces) != nb or not (counts == 2).all():
-        raise GeometryError("the named boundary groups do not partition the mesh's boundary quads")
+        raise GeometryError(f"the named boundary groups do not partition the mesh's boundary {what}")
     where = np.empty(len(counts), dtype=np.int64)
     where[inv[:nb]] = np.arange(nb)
     oriented = bnd[where[inv[nb:]]]
+    return {n: oriented[owner == k] for k, n in enumerate(names)}
+
+
+def _with_quads(mesh: Mesh, groups: dict, quads: dict) -> dict:
+    """The groups with their quad faces added, oriented as the topology's outward boundary quads;
+    every boundary quad must be in exactly one group (as _orient_groups checks the triangles)."""
+    oriented = _partition(mesh.topology.boundary_quads, quads, "quads")
     out = dict(groups)
-    for k, n in enumerate(names):
-        g = groups[n]
-        out[n] = BoundaryGroup(n, g.facets, quads=oriented[owner == k])
+    for n, q in oriented.items():
+        out[n] = BoundaryGroup(n, groups[n].facets, quads=q)
     return out
 
 
@@ -309,21 +314,9 @@ def _orient_groups(mesh: Mesh, groups: dict) -> dict:
     Also checks that the groups partition the boundary: every boundary facet in
     exactly one group, no group facet inside the domain.
     """
-    bnd = mesh.topology.boundary_facets
-    names = list(groups)
-    facets = np.concatenate([groups[n] for n in names])
-    owner = np.repeat(np.arange(len(names)), [len(groups[n]) for n in names])
-    keys = np.sort(np.concatenate([bnd, facets]), axis=1)
-    _, inv, counts = np.unique(keys, axis=0, return_inverse=True, return_counts=True)
-    inv = inv.ravel()
-    nb = len(bnd)
-    if len(facets) != nb or not (counts == 2).all():
-        raise GeometryError("the named boundary groups do not partition the mesh boundary "
-                            "(a facet is missing, repeated or inside the domain)")
-    where = np.empty(len(counts), dtype=np.int64)
-    where[inv[:nb]] = np.arange(nb)
-    oriented = bnd[where[inv[nb:]]]
-    return {n: BoundaryGroup(n, oriented[owner == k]) for k, n in enumerate(names)}
+    oriented = _partition(mesh.topology.boundary_facets, groups,
+                          "facets (a facet is missing, repeated or inside the domain)")
+    return {n: BoundaryGroup(n, f) for n, f in oriented.items()}
 
 
 def finish(mesh: Mesh, seconds: float, info: dict) -> Mesh:

@@ -44,7 +44,7 @@ import numpy as np
 
 from warp_opt import plotting
 from warp_opt.errors import InputError
-from warp_opt.evaluate import Evaluation, EvaluationError
+from warp_opt.evaluate import Evaluation, EvaluationError, design_directory, select_objectives
 from warp_opt.evaluate.openfoam.dictionaries import (
     TURBULENCE_MODELS,
     Physics,
@@ -71,6 +71,7 @@ from warp_opt.evaluate.openfoam.run import (
     find_tool,
     run_solver,
 )
+from warp_opt.util.atomic import atomic_write_text
 
 log = logging.getLogger(__name__)
 
@@ -154,13 +155,7 @@ class OpenFOAMEvaluator:
         self.turbulence = turbulence
         self.intensity = _number("intensity", intensity, 0.0)
         self.length_scale = _number("length_scale", length_scale, 0.0)
-        if isinstance(objectives, str):
-            objectives = [objectives]
-        objectives = tuple(objectives)
-        bad = [o for o in objectives if o not in OBJECTIVES]
-        if bad or not objectives:
-            raise InputError(f"[evaluator] objectives: unknown {bad or 'empty list'} (known: {', '.join(OBJECTIVES)})")
-        self.objective_names = objectives
+        self.objective_names = select_objectives(objectives, OBJECTIVES)
         self.constraint_names = ()
         for key, value in (("warm_start", warm_start), ("check_mesh", check_mesh), ("keep", keep),
                            ("warm_correction", warm_correction)):
@@ -242,22 +237,13 @@ class OpenFOAMEvaluator:
         if velocity is not None:
             np.save(d / "potential_velocity.npy", velocity)
         meta = {"signature": signature, "iterations": result["iterations"], "result": result}
-        tmp = meta_path.with_suffix(".tmp")
-        tmp.write_text(json.dumps(meta, indent=1))
-        os.replace(tmp, meta_path)
+        atomic_write_text(meta_path, json.dumps(meta, indent=1))
         self.base_dir = d
         return {"base_iterations": result["iterations"], "base_fields": str(d), "base": result}
 
     # -- one design --------------------------------------------------------------------------
     def _directory(self, context: dict) -> Path:
-        root = context.get("workdir") or self.workdir
-        if root is None:
-            return Path(tempfile.mkdtemp(prefix="warp-opt-openfoam-"))
-        d = Path(root) / context.get("name", f"openfoam-{os.getpid()}-{time.monotonic_ns()}")
-        if d.exists():
-            shutil.rmtree(d)
-        d.mkdir(parents=True)
-        return d
+        return design_directory(context, self.workdir, "openfoam")
 
     def solve(self, mesh, geometry=None, context: dict | None = None, base_dir: Path | None = None,
               keep_case: bool = False, criterion: Convergence | None = None) -> dict:

@@ -276,14 +276,9 @@ def extrude(points2d, blocks, boundary: dict, cyclic: tuple | None = None, thick
 def passage_polymesh(mesh, thickness: float | None = None) -> PolyMesh:
     """The extrusion of a 2D cascade passage mesh (groups blade, inlet, outlet, periodic_lower,
     periodic_upper; the periodic pair from the mesh or matched by translation)."""
-    from warp_opt.evaluate.potential_solver import REQUIRED_GROUPS, periodic_pair
+    from warp_opt.evaluate.potential_solver import periodic_pair, require_passage
 
-    if mesh.dim != 2:
-        raise InputError("the OpenFOAM evaluator needs a 2D passage mesh")
-    missing = [g for g in REQUIRED_GROUPS if g not in mesh.groups]
-    if missing:
-        raise InputError(f"the mesh lacks the boundary group(s) {', '.join(missing)} "
-                         f"(it has: {', '.join(sorted(mesh.groups))})")
+    require_passage(mesh, "the OpenFOAM evaluator needs a 2D passage mesh")
     lower, upper, _ = periodic_pair(mesh)
     boundary = {name: mesh.group(name).facets for name in ("inlet", "outlet", "blade")}
     lower_name, upper_name = "periodic_lower", "periodic_upper"
