@@ -144,6 +144,24 @@ def test_the_outlet_pressure_step_puts_the_inlet_at_the_asked_mach_number():
     assert abs(inlet_mach(third) - 0.6) < abs(m2 - 0.6)
 
 
+def test_the_first_strict_run_steps_on_the_model_not_on_a_secant_from_the_loose_run():
+    """A loose run's reading (its mass flow still settling) and the strict run's after it span a
+    secant of any sign and size: the step from the strict run is the model's, as from a first run;
+    two strict runs take their secant."""
+    p01, target = 1.0e5, 0.6
+    loose = (0.900e5, 0.6020, p01 / cf.isentropic_ratio(0.6020), 300, False)
+    strict = (0.901e5, 0.6017, p01 / cf.isentropic_ratio(0.6017), 200, True)
+    model = cf.outlet_pressure_step([strict[:3]], target, p01, exit=False)
+    assert cf.outlet_pressure_step([loose, strict], target, p01, exit=False) == model
+    # the same readings without the run kinds: the secant's tiny slope throws p2 far (the overshoot)
+    secant = cf.outlet_pressure_step([loose[:3], strict[:3]], target, p01, exit=False)
+    assert abs(secant - strict[0]) > 5 * abs(model - strict[0])
+    again = (strict[0] + 120.0, 0.5990, p01 / cf.isentropic_ratio(0.5990), 150, True)
+    slope = (again[1] - strict[1]) / (again[0] - strict[0])
+    assert cf.outlet_pressure_step([loose, strict, again], target, p01, exit=False) == pytest.approx(
+        again[0] + (target - again[1]) / slope)
+
+
 def test_an_inlet_mach_number_that_does_not_follow_the_outlet_pressure_is_choked():
     with pytest.raises(EvaluationError, match="choked"):
         cf.outlet_pressure_step([(0.80e5, 0.55, 0.7e5), (0.75e5, 0.5505, 0.7e5)], 0.6, 1.0e5, exit=False)

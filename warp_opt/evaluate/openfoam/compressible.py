@@ -472,15 +472,22 @@ def first_outlet_pressure(g: Gas, outlet_angle_deg: float | None) -> float:
 
 
 def outlet_pressure_step(history: list, target: float, p01: float, exit: bool) -> float:
-    """The next outlet pressure from ``history`` [(p2 at the outlet, measured Mach, inlet static p1), ...].
+    """The next outlet pressure from ``history`` [(p2 at the outlet, measured Mach, inlet static p1[,
+    iterations, strict]), ...] (``strict``: the run met the design's full criterion, not the loose one).
 
     Inlet Mach: the first step keeps the measured ``(p2 - p1) / (p01 - p1)`` and puts p1 at the
-    asked Mach number; later steps are a secant on (p2, Mach).  Exit Mach: the outlet pressure is
-    scaled by the ratio of the asked isentropic exit pressure to the measured one (nearly a boundary
-    value itself), a secant once two steps are known.  Raises EvaluationError for a choked passage."""
-    p2, m, p1 = history[-1]
+    asked Mach number; later steps are a secant on (p2, Mach) across two runs of the same kind.
+    Exit Mach: the outlet pressure is scaled by the ratio of the asked isentropic exit pressure to
+    the measured one (nearly a boundary value itself), a secant once two steps are known.  Raises
+    EvaluationError for a choked passage."""
+    if len(history) >= 2 and len(history[-1]) > 4 and history[-1][4] != history[-2][4]:
+        # across the last loose run and the first strict one a secant measures the loose run's
+        # unsettled mass flow: on the shipped case's optimisation -0.4 to +800 per p01 against the
+        # settled runs' -2.2 to -3.5, each such step overshooting into one or two more strict runs
+        history = history[-1:]
+    p2, m, p1 = history[-1][:3]
     if len(history) >= 2:
-        q2, n, _ = history[-2]
+        q2, n = history[-2][:2]
         dp = (p2 - q2) / p01
         if not exit and abs(dp) > 0.005 and abs(m - n) < 0.002 and m < target and p2 < q2:
             raise EvaluationError(

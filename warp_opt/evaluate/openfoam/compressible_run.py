@@ -32,7 +32,7 @@ def outer_iteration(ev, work: Path, g: cf.Gas, criterion, mesh, poly) -> tuple[R
     the converged fields (rescaled to the new inlet state); once within
     :data:`.compressible.MACH_TOLERANCE`, one more step and the strict run, whose Mach number must be
     within :data:`.compressible.ANSWER_MACH_TOLERANCE` (else another step and strict run).  (The sum
-    of the runs as one RunResult, the [(p2, Mach, p1)] history.)"""
+    of the runs as one RunResult, the [(p2, Mach, p1, iterations, strict)] history.)"""
     target = g.mach if g.mach is not None else g.exit_mach
     key = "mach_inlet" if g.mach is not None else "exit_isentropic_mach"
     history, total, seconds = [], 0, 0.0
@@ -52,7 +52,7 @@ def outer_iteration(ev, work: Path, g: cf.Gas, criterion, mesh, poly) -> tuple[R
         planes, _ = cf.plane_results(work, mesh, poly, ev.inlet_plane, ev.outlet_plane)
         p2 = cf.outlet_pressure(latest_time(work) / "p")
         inlet = planes["inlet_state"]
-        history.append((p2, planes[key], inlet["p"]))
+        history.append((p2, planes[key], inlet["p"], run.iterations, strict))
         log.info("outlet pressure %.6g Pa: %s %.4f (asked %.4f), %d iterations", p2, key, planes[key], target,
                  run.iterations)
         error = abs(planes[key] - target)
@@ -71,7 +71,7 @@ def outer_iteration(ev, work: Path, g: cf.Gas, criterion, mesh, poly) -> tuple[R
                                           inlet["p0"])
         cf.set_outlet_pressure(work / "0" / "p", p_next)
         strict = error <= cf.MACH_TOLERANCE
-    reached = ", ".join(f"{m:.4f}" for _, m, _ in history)
+    reached = ", ".join(f"{h[1]:.4f}" for h in history)
     return RunResult(total, False, run.history, seconds,
                      f"the outlet pressure iteration did not reach {key} {target:g} in {cf.MAX_OUTER} steps "
                      f"(reached {reached})"), history
@@ -214,7 +214,8 @@ def _result(ev, work, poly, mesh, geometry, g, run, attempts, checked, context, 
         "isentropic_mach": {"x_c": x_c[order].tolist(), "mach": mach[order].tolist(),
                             "side": side[order].tolist()},
         "isentropic_mach_max": float(mach.max()),
-        "outlet_pressure_steps": [{"p2": p, "mach": m, "p1": q} for p, m, q in history],
+        "outlet_pressure_steps": [{"p2": p, "mach": m, "p1": q, "iterations": n, "strict": s}
+                                  for p, m, q, n, s in history],
         "convergence_time": convergence_time(run.history),
         "at_boundaries": {"loss_coefficient": last.loss, "outlet_angle_deg": last.outlet_angle,
                           "pressure_rise_coefficient": last.pressure_rise},
