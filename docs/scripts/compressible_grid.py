@@ -25,6 +25,8 @@ CASE = ROOT / "cases" / "lrn_like_cascade.toml"
 KEYS = ("mach_inlet", "mach_exit", "isentropic_mach_max", "mach_max", "pressure_ratio", "outlet_pressure_steps")
 #: ten times tighter than the defaults; the Mach number within 0.001 is the evaluator's own rule
 CONVERGENCE = {"residual_tolerance": 3.0e-5, "loss_tolerance": 5.0e-4, "angle_tolerance": 0.005, "timeout": 10800.0,
+               # a cold run on the twice-refined mesh is still settling after the case's 3 000
+               "max_iterations": 20000,
                # the twice-refined mesh's SIMPLE iteration does not settle at the default 0.02; every
                # level takes the same factor (a steady answer does not depend on it)
                "density_relaxation": 0.01}
