@@ -26,6 +26,7 @@ import numpy as np
 
 from warp_opt.errors import InputError
 from warp_opt.evaluate import EvaluationError
+from warp_opt.util.children import dies_with_caller
 
 INSTALL_HINT = ("OpenFOAM is not installed (no simpleFoam on PATH): install it with "
                 "'apt-get install openfoam' (Debian/Ubuntu, OpenFOAM v1912)")
@@ -67,8 +68,8 @@ def run_tool(args: list, case_dir, timeout: float, log_name: str) -> str:
     """Run a utility to completion (own process group, killed on timeout); its output."""
     log = Path(case_dir) / log_name
     with open(log, "w") as out:
-        proc = subprocess.Popen([find_tool(args[0]), *args[1:]], cwd=case_dir, stdout=out, stderr=subprocess.STDOUT,
-                                stdin=subprocess.DEVNULL, env=openfoam_env(), process_group=0)
+        proc = subprocess.Popen(dies_with_caller([find_tool(args[0]), *args[1:]]), cwd=case_dir, stdout=out,
+                                stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, env=openfoam_env(), process_group=0)
         try:
             proc.wait(timeout=timeout)
         except subprocess.TimeoutExpired:
@@ -393,7 +394,7 @@ def run_solver(case_dir, criterion: Convergence, fields: tuple, max_iterations: 
     monitor = Monitor(criterion, fields, dynamic_head)
     t0 = time.perf_counter()
     log = open(case_dir / f"log.{application}", "w")
-    proc = subprocess.Popen([exe, "-case", str(case_dir)], cwd=case_dir, stdout=subprocess.PIPE,
+    proc = subprocess.Popen(dies_with_caller([exe, "-case", str(case_dir)]), cwd=case_dir, stdout=subprocess.PIPE,
                             stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, env=openfoam_env(),
                             process_group=0, text=True, bufsize=1)
     timed_out = []
