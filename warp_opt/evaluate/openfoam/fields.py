@@ -33,7 +33,7 @@ def patch_values(path, patch: str, n_faces: int) -> np.ndarray:
             raise EvaluationError(f"{Path(path).name}: patch {patch} has no value")
         if v.group(2) is not None:
             one = _values("vector" if v.group(2).strip().startswith("(") else "scalar", 1, v.group(2))
-            return np.repeat(one[None] if one.ndim > 1 else one, n_faces, axis=0)
+            return np.repeat(one, n_faces, axis=0)     # (1,) or (1, 3) -> (F,) or (F, 3)
         return _values(v.group(3), int(v.group(4)), v.group(5))
     raise EvaluationError(f"{Path(path).name}: no patch {patch}")
 
