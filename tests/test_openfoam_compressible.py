@@ -51,6 +51,35 @@ def test_the_inlet_state_has_the_asked_mach_and_reynolds_numbers():
     assert cf.sutherland(273.15) == pytest.approx(1.716e-5, rel=2e-3)     # air at 0 C
 
 
+def test_an_exit_reynolds_number_is_the_exit_isentropic_one():
+    """``exit_reynolds`` (with ``exit_mach``): rho2is W2is c / mu(T2is) of the isentropic expansion
+    from the inflow's total state to the asked exit Mach number, on the geometry's chord."""
+    from types import SimpleNamespace
+
+    for exit_mach, re2, t0, chord in ((0.70, 7.0e4, 300.0, 0.05229), (0.90, 7.0e4, 300.0, 1.0), (0.5, 3e5, 288.15, 0.2)):
+        ev = OpenFOAMEvaluator(inlet_angle=37.3, exit_mach=exit_mach, exit_reynolds=re2, total_temperature=t0)
+        g = ev.physics(None, SimpleNamespace(chord=chord))
+        t2 = t0 / (1.0 + 0.2 * exit_mach ** 2)
+        p2 = g.p01 / (1.0 + 0.2 * exit_mach ** 2) ** 3.5
+        w2 = exit_mach * math.sqrt(cf.GAMMA * cf.R_GAS * t2)
+        assert p2 / (cf.R_GAS * t2) * w2 * chord / cf.sutherland(t2) == pytest.approx(re2, rel=1e-9)
+        assert g.exit_isentropic_reynolds == pytest.approx(re2, rel=1e-9)
+    # an inlet-Mach case has none; the default inlet Reynolds number stays 5e5
+    assert _gas(mach=0.6).exit_isentropic_reynolds is None
+    assert OpenFOAMEvaluator(inlet_angle=37.3, exit_mach=0.7).reynolds == 5.0e5
+
+
+def test_exit_reynolds_needs_exit_mach_and_excludes_reynolds():
+    with pytest.raises(InputError, match="exit_reynolds: .* needs exit_mach"):
+        OpenFOAMEvaluator(inlet_angle=37.3, mach=0.6, exit_reynolds=7e4)
+    with pytest.raises(InputError, match="one of reynolds .* and exit_reynolds"):
+        OpenFOAMEvaluator(inlet_angle=37.3, exit_mach=0.7, exit_reynolds=7e4, reynolds=1e5)
+    # the points of a multi-point case are evaluators of the same options
+    ev = OpenFOAMEvaluator(inlet_angle=37.3, exit_mach=0.7, exit_reynolds=7e4, operating_points=[0.0, 5.0],
+                           objectives=["loss@design", "loss@off_design"])
+    assert [e.exit_reynolds for e in ev.points.evaluators] == [7e4, 7e4]
+
+
 def test_the_turbulence_inflow_is_the_incompressible_one_in_si():
     g = _gas(mach=0.6)
     fields = cf.initial_fields_compressible(g, ("periodic_lower", "periodic_upper"))

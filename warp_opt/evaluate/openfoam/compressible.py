@@ -138,6 +138,16 @@ class Gas(Physics):
         return self.p1 * float(isentropic_ratio(self.design_mach))
 
     @property
+    def exit_isentropic_reynolds(self) -> float | None:
+        """An exit-Mach case's ``rho2is W2is c / mu(T2is)``: the isentropic expansion from the inflow's
+        total state to the exit Mach number asked for (None for an inlet-Mach case)."""
+        if self.exit_mach is None:
+            return None
+        t2 = self.total_temperature / (1.0 + 0.5 * (GAMMA - 1.0) * self.exit_mach ** 2)
+        rho2 = self.p01 / float(isentropic_ratio(self.exit_mach)) / (R_GAS * t2)
+        return rho2 * self.exit_mach * math.sqrt(GAMMA * R_GAS * t2) * self.chord / sutherland(t2)
+
+    @property
     def nu(self) -> float:                 # the inlet's kinematic viscosity, SI
         return self.mu1 / self.rho1
 

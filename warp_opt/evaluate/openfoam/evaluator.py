@@ -60,10 +60,11 @@ OBJECTIVES = {
 COMPRESSIBLE_OBJECTIVES = ("isentropic_mach_max", "mach_exit")
 DEFAULT_OBJECTIVES = ("loss", "neg_pressure_rise")
 POSITIVE = Range(0.0, open_lower=True)
+DEFAULT_REYNOLDS = 5.0e5
 #: option -> (type, default, rule, meaning); the schema of util/schema.py is the first three
 OPTIONS = {
     "inlet_angle": (float, REQUIRED, Range(-89.0, 89.0, True, True), "inlet flow angle, degrees from the x axis"),
-    "reynolds": (float, 5.0e5, POSITIVE, "Reynolds number on the chord and the inlet speed"),
+    "reynolds": (float, None, POSITIVE, "Reynolds number on the chord and the inlet speed (default 5e5)"),
     "turbulence": (str, "kOmegaSST", OneOf(TURBULENCE_MODELS), " | ".join(TURBULENCE_MODELS)),
     "intensity": (float, 0.02, POSITIVE, "inlet turbulence intensity"),
     "length_scale": (float, 0.02, POSITIVE, "inlet turbulence length scale / chord"),
@@ -91,6 +92,8 @@ OPTIONS = {
     "exit_mach": (float, None, Range(0.0, 1.2, True, True), "exit isentropic Mach number (compressible: rhoSimpleFoam)"),
     "density_relaxation": (float, 0.02, Range(0.0, 1.0, True, False), "compressible: the density's SIMPLE relaxation "
                                                                         "factor (finer meshes may need less)"),
+    "exit_reynolds": (float, None, POSITIVE, "with exit_mach, in place of reynolds: the exit isentropic Reynolds "
+                                             "number on the chord"),
     "total_temperature": (float, 288.15, POSITIVE, "compressible: inlet total temperature, K"),
     "max_isentropic_mach": (float, None, POSITIVE, "compressible: constraint isentropic_mach_max <= this"),
     # multi-point objectives (operating_points.py)
@@ -130,6 +133,13 @@ def check_options(options: dict) -> dict:
     if values["mach"] is not None and values["exit_mach"] is not None:
         raise InputError("[evaluator] give one of mach (inlet) and exit_mach (exit isentropic), not both")
     compressible = values["mach"] is not None or values["exit_mach"] is not None
+    if values["exit_reynolds"] is not None:
+        if values["exit_mach"] is None:
+            raise InputError("[evaluator] exit_reynolds: the exit isentropic Reynolds number needs exit_mach")
+        if values["reynolds"] is not None:
+            raise InputError("[evaluator] give one of reynolds (inlet) and exit_reynolds (exit isentropic), not both")
+    elif values["reynolds"] is None:
+        values["reynolds"] = DEFAULT_REYNOLDS
     if not compressible:
         names = [values["objectives"]] if isinstance(values["objectives"], str) else values["objectives"]
         bad = [n for n in names if n.partition("@")[0] in COMPRESSIBLE_OBJECTIVES]
@@ -176,6 +186,7 @@ class OpenFOAMEvaluator:
         if o["operating_points"] is None:
             self.objective_names = select_objectives(o["objectives"], OBJECTIVES)
         self.mach, self.exit_mach, self.total_temperature = o["mach"], o["exit_mach"], o["total_temperature"]
+        self.exit_reynolds = o["exit_reynolds"]
         self.density_relaxation = o["density_relaxation"]
         self.compressible = self.mach is not None or self.exit_mach is not None
         self.max_isentropic_mach = o["max_isentropic_mach"]
@@ -205,7 +216,8 @@ class OpenFOAMEvaluator:
         if not chord:
             p = mesh.points[mesh.group("blade").nodes]
             chord = float(np.max(np.linalg.norm(p[:, None] - p[None], axis=2)))
-        physics = Physics(self.inlet_angle, self.reynolds, self.turbulence, self.intensity, self.length_scale,
+        # an exit_reynolds case's inlet Reynolds number is found below, from a unit one
+        physics = Physics(self.inlet_angle, self.reynolds or 1.0, self.turbulence, self.intensity, self.length_scale,
                           float(chord), self.nu_tilda_ratio)
         if self.intensity_leading_edge is not None and self.turbulence.startswith("kOmega"):
             # the inlet omega whose free-stream decay takes Tu from intensity to intensity_leading_edge
@@ -214,7 +226,12 @@ class OpenFOAMEvaluator:
             physics = replace(physics, omega_inlet=(ratio - 1.0) / (BETA * t * physics.chord))
         if self.compressible:
             from warp_opt.evaluate.openfoam.compressible import gas
-            return gas(physics, self.mach, self.exit_mach, self.total_temperature, self.density_relaxation)
+            g = gas(physics, self.mach, self.exit_mach, self.total_temperature, self.density_relaxation)
+            if self.exit_reynolds is not None:
+                # at fixed Mach numbers and total temperature the densities scale with the inlet
+                # Reynolds number, and the exit isentropic one with them
+                g = replace(g, reynolds=self.exit_reynolds / g.exit_isentropic_reynolds)
+            return g
         return physics
 
     @property
