@@ -1,9 +1,11 @@
-"""A multi-point compressible optimisation interrupted and resumed: every point's evaluation of every
-design is stored once, the base designs are solved once, nothing stored is solved again.
+"""A multi-point compressible optimisation interrupted and resumed between two points of a design:
+every point's evaluation of every design is stored once, the base designs are solved once, nothing
+reached is solved again (the interrupted design's finished point included), only the point being
+solved at the interruption.
 
 The OpenFOAM tools run through counting wrappers on PATH: checkMesh runs once per point of every
-design that reaches the evaluator (and once per base design), so its calls count the point solves
-in each process."""
+design that reaches the evaluator (and once per base design), in that point's own case directory,
+so its calls name the point solves of each process."""
 from __future__ import annotations
 
 import csv
@@ -66,6 +68,16 @@ def _calls(path: Path) -> int:
     return len(path.read_text().splitlines()) if path.is_file() else 0
 
 
+def _solved_dirs(path: Path) -> list[str]:
+    """The case directories the tool ran in, in order (one per point solve)."""
+    return [ln.split(" ", 1)[1] for ln in path.read_text().splitlines()] if path.is_file() else []
+
+
+def _kept(run: Path) -> int:
+    """Point answers the run keeps (operating_points/<label>/solved/*.json)."""
+    return len(list(run.glob("operating_points/*/solved/*.json")))
+
+
 def _rows(run: Path) -> dict:
     db = run / "evaluations.sqlite"
     if not db.is_file():
@@ -89,16 +101,24 @@ def test_an_interrupted_multi_point_run_resumes_without_solving_anything_twice(t
     cli = [sys.executable, "-m", "warp_opt.cli", "optimize", str(case)]
     proc = subprocess.Popen([*cli, "--out", str(run), "-q"], cwd=ROOT, env=env, stdout=subprocess.DEVNULL,
                             stderr=subprocess.PIPE, text=True)
+    # interrupt once a design after the third stored one has kept its first point: inside its second
     deadline = time.monotonic() + 600
-    while proc.poll() is None and time.monotonic() < deadline and len(_rows(run)) < 3:
-        time.sleep(0.2)
+    seen, kept_at_seen = -1, 0
+    while proc.poll() is None and time.monotonic() < deadline:
+        n, kept = len(_rows(run)), _kept(run)
+        if n != seen:
+            seen, kept_at_seen = n, kept
+        elif n >= 3 and kept > kept_at_seen:
+            break
+        time.sleep(0.02)
     assert proc.poll() is None, f"the run ended before the interruption: {proc.stderr.read()}"
-    time.sleep(1.0)                            # inside the next design's solves
     proc.send_signal(signal.SIGINT)
     assert proc.wait(timeout=120) == 130
     stored = _rows(run)
     assert 3 <= len(stored) < DESIGNS
     first = _calls(counts["checkMesh"])
+    solved_before = _solved_dirs(counts["checkMesh"])
+    assert len(solved_before) == len(set(solved_before)), "a point solved twice in one process"
     # the two base designs, then the stored designs' points and the interrupted one's
     assert first >= len(POINTS) * (1 + len(stored))
     time.sleep(0.5)
@@ -113,10 +133,13 @@ def test_an_interrupted_multi_point_run_resumes_without_solving_anything_twice(t
     report = json.loads(done.stdout)
     assert report["evaluations"] == DESIGNS and report["computed"] == DESIGNS - len(stored)
     assert report["base_errors"] is None
-    solved_again = _calls(counts["checkMesh"]) - first
+    solved_after = _solved_dirs(counts["checkMesh"])[first:]
     reached = [k for k, (_, _, status) in rows.items() if k not in stored and status in ("ok", "evaluation")]
-    # exactly the designs not stored before, at every point; no base design solved again
-    assert solved_again == len(POINTS) * len(reached)
+    # the designs not stored before at every point, less the interrupted design's finished point; no
+    # base design solved again, and of what the first process solved only the interrupted point
+    assert len(solved_after) == len(POINTS) * len(reached) - 1, (solved_before, solved_after)
+    again = set(solved_after) & set(solved_before)
+    assert len(again) <= 1 and not any("operating_points" in d for d in solved_after), again
     with open(run / "evaluations.csv") as f:
         table = list(csv.DictReader(f))
     ok = [r for r in table if r["status"] == "ok"]

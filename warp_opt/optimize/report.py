@@ -14,7 +14,9 @@ reads afterwards, the same from the CLI and from the Python API:
   their meshes and before/after figures) and ``quality.png``.
 
 Re-evaluating a design is deterministic, so a best design's record reproduces the stored
-one (``best_reproduced``).
+one (``best_reproduced``).  A multi-point RANS design's points are read back from the answers the
+run kept when the morph gives the same mesh bit for bit (the key of those answers): there the
+check is the morph's.
 """
 from __future__ import annotations
 

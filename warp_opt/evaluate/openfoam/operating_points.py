@@ -15,9 +15,16 @@ base design's fields at that point).  A point that fails makes the design fail w
 reason.  Inside a Dask worker the points of one design are submitted to the cluster through
 ``distributed.worker_client`` (they run in parallel when the cluster has the room); elsewhere
 one after another.
+
+In a run each point's answer is kept as it is reached, in
+``run_dir/operating_points/<label>/solved/<key>.json`` (``key``: the design's morphed mesh and
+the point's settings): a design interrupted between its points, resumed, solves only the points it
+had not reached, and a design the run has solved already at a point (the report's best designs)
+reads that answer back.
 """
 from __future__ import annotations
 
+import json
 import logging
 import math
 from pathlib import Path
@@ -26,6 +33,8 @@ import numpy as np
 
 from warp_opt.errors import InputError
 from warp_opt.evaluate import Evaluation, EvaluationError
+from warp_opt.util.atomic import atomic_write_text
+from warp_opt.util.hashing import array_digest, text_digest
 
 log = logging.getLogger("warp_opt.evaluate.openfoam")
 
@@ -34,6 +43,8 @@ MAX_INCIDENCE = 30.0
 AGGREGATES = ("design", "off_design", "mean", "max")
 #: the quantities written as columns for every point (plus a compressible run's own columns)
 COLUMNS = ("loss_coefficient", "outlet_angle_deg", "pressure_rise_coefficient")
+#: a point's answers kept in a run, beside its base design
+SOLVED_DIR = "solved"
 
 
 def label(incidence: float) -> str:
@@ -114,8 +125,9 @@ class OperatingPoints:
         """Every point's base design, solved once, in ``run_dir/operating_points/<label>``."""
         out, iterations, errors = {}, 0, {}
         for p, lab, ev in zip(self.points, self.labels, self.evaluators):
-            prepared = ev.prepare(Path(run_dir) / "operating_points" / lab, base_mesh, base_geometry, context)
-            out[lab] = prepared
+            point_dir = Path(run_dir) / "operating_points" / lab
+            prepared = ev.prepare(point_dir, base_mesh, base_geometry, context)
+            out[lab] = {**prepared, "solved_dir": str(point_dir / SOLVED_DIR)}
             iterations += prepared.get("base_iterations") or 0
             if prepared.get("base_error"):
                 errors[lab] = prepared["base_error"]
@@ -177,9 +189,49 @@ class OperatingPoints:
 
 
 def _one(ev, mesh, geometry, context):
-    """One point's (result, "") or (None, its reason): a failure is data here, the caller names the point."""
-    base = (context.get("prepared") or {}).get("base_fields") or ev.base_dir
+    """One point's (result, "") or (None, its reason): a failure is data here, the caller names the point.
+    An answer the run keeps for this mesh and point is read back; a new one is kept (a failure is not:
+    a resumed run tries it again)."""
+    prepared = context.get("prepared") or {}
+    kept = _kept_answer(ev, mesh, prepared.get("solved_dir"))
+    if kept is not None and kept.is_file():
+        try:
+            result = json.loads(kept.read_text())
+            log.info("operating point inlet angle %g: this mesh was solved there before in this run (%s): read back",
+                     ev.inlet_angle, kept.name)
+            return result, ""
+        except (OSError, ValueError) as e:        # unreadable: solved again, and kept again below
+            log.warning("cannot read the kept answer %s (%s): solving the point again", kept, e)
+    base = prepared.get("base_fields") or ev.base_dir
     try:
-        return ev.solve(mesh, geometry, context, base_dir=Path(base) if base and ev.warm_start else None), ""
+        result = ev.solve(mesh, geometry, context, base_dir=Path(base) if base and ev.warm_start else None)
     except EvaluationError as e:
         return None, str(e)
+    if kept is not None:
+        try:
+            kept.parent.mkdir(parents=True, exist_ok=True)
+            atomic_write_text(kept, json.dumps(result, default=_plain))
+        except OSError as e:                      # a worker that cannot write the run directory: the answer stands
+            log.warning("cannot keep the point's answer in %s: %s", kept.parent, e)
+    return result, ""
+
+
+def _kept_answer(ev, mesh, solved_dir) -> Path | None:
+    """Where the run keeps this point's answer for this mesh (None outside a run)."""
+    if not solved_dir:
+        return None
+    settings = json.dumps({"options": ev.options, "inlet_angle": ev.inlet_angle, "numerics": ev.numerics()},
+                          sort_keys=True, default=str)
+    key = array_digest(mesh.points, mesh.simplices, algorithm="sha1", shapes=True) + text_digest(settings, "sha1")
+    return Path(solved_dir) / f"{text_digest(key, 'sha1')}.json"
+
+
+def _plain(value):
+    """json.dumps' fallback for a result's numpy values (repr-exact floats: a read-back answer is the same)."""
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, np.generic):
+        return value.item()
+    if isinstance(value, Path):
+        return str(value)
+    raise TypeError(f"not JSON-serialisable: {type(value).__name__}")
