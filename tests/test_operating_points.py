@@ -5,7 +5,9 @@ from __future__ import annotations
 
 import subprocess
 import sys
+from types import SimpleNamespace
 
+import numpy as np
 import pytest
 
 from warp_opt.errors import InputError
@@ -14,6 +16,8 @@ from warp_opt.evaluate.openfoam import OpenFOAMEvaluator
 from warp_opt.evaluate.openfoam.operating_points import parse_name
 
 DESIGN = 43.0
+#: what the kept answers' key reads of a mesh
+MESH = SimpleNamespace(points=np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 1.0]]), simplices=np.array([[0, 1, 2]]))
 
 
 def fake_solve(self, mesh, geometry=None, context=None, base_dir=None, keep_case=False, criterion=None):
@@ -84,9 +88,40 @@ def test_the_base_design_is_solved_once_per_point_and_each_point_starts_from_its
     state = ev.points.prepare(tmp_path, None)
     assert [a for a, _ in calls] == [43.0, 38.0, 48.0]
     assert len({d for _, d in calls}) == 3 and state["base_iterations"] == 30
-    info = ev.evaluate(None, None, {"prepared": state}).info
+    info = ev.evaluate(MESH, None, {"prepared": state}).info
     for label, r in info["points"].items():
         assert r["base_dir"] == str(tmp_path / "operating_points" / label / "openfoam_base")
+
+
+def test_a_run_keeps_each_points_answer_for_its_mesh_and_reads_it_back(monkeypatch, tmp_path):
+    solved = []
+
+    def counting_solve(self, mesh, *args, **kw):
+        solved.append(self.inlet_angle)
+        return fake_solve(self, mesh, *args, **kw)
+
+    monkeypatch.setattr(OpenFOAMEvaluator, "solve", counting_solve)
+    monkeypatch.setattr(OpenFOAMEvaluator, "prepare", lambda self, run_dir, *a, **k: {})
+    ev = _ev(points=[0.0, -5.0, 7.0], objectives=["loss@design", "loss@off_design"])
+    state = ev.points.prepare(tmp_path, None)
+    with pytest.raises(EvaluationError, match=r"\+7 deg"):
+        ev.evaluate(MESH, None, {"prepared": state})
+    assert solved == [43.0, 38.0, 50.0]
+    kept = sorted(p.parent.parent.name for p in tmp_path.glob("operating_points/*/solved/*.json"))
+    assert kept == ["+0", "-5"]                 # the failure is not kept
+    with pytest.raises(EvaluationError, match=r"\+7 deg"):
+        ev.evaluate(MESH, None, {"prepared": state})
+    assert solved == [43.0, 38.0, 50.0, 50.0]   # the same mesh: the answers read back, the failure tried again
+
+    ev = _ev(objectives=["loss@design", "loss@off_design"])
+    state = ev.points.prepare(tmp_path / "run2", None)
+    first = ev.evaluate(MESH, None, {"prepared": state})
+    again = ev.evaluate(MESH, None, {"prepared": state})
+    assert again.objectives == first.objectives and again.info["points"] == first.info["points"]
+    moved = SimpleNamespace(points=MESH.points + 1e-12, simplices=MESH.simplices)
+    ev.evaluate(moved, None, {"prepared": state})
+    assert solved[4:] == [43.0, 38.0, 48.0] * 2   # another mesh is solved
+    assert ev.evaluate(MESH, None, {}).objectives == first.objectives and len(solved) == 13   # outside a run: solved
 
 
 @pytest.mark.parametrize("kw, words", [
@@ -163,6 +198,6 @@ def test_a_point_whose_base_design_fails_leaves_its_reason(fake, monkeypatch, tm
     assert state["base_errors"] == {"+5": "openfoam: not converged after 3000 iterations"}
     assert base_errors(state) == state["base_errors"] and state["base_iterations"] == 20
     assert any("+5 deg (inlet angle 48)" in r.getMessage() and "start cold" in r.getMessage() for r in caplog.records)
-    info = ev.evaluate(None, None, {"prepared": state}).info           # that point's designs cold, the others warm
+    info = ev.evaluate(MESH, None, {"prepared": state}).info           # that point's designs cold, the others warm
     assert info["answered_by"] == "warm,warm,cold"
     assert base_errors({"base_iterations": 5}) is None
