@@ -2,7 +2,7 @@
 directory's store: the feasible designs' objectives, the final non-dominated front with each
 design's loss at its three points, and the seconds per design.
 
-    warp-opt optimize cases/lrn_like_cascade.toml --out RUN_DIR      # (the case's NSGA-II)
+    warp-opt optimize cases/lrn_like_cascade.toml --out RUN_DIR      # (the case's surrogate run)
     python docs/scripts/lrn_like_front.py RUN_DIR [--out docs/generated]
 
 Writes ``lrn_like_front.md`` and ``.json`` in ``--out`` and copies the run's ``front.png`` to
