@@ -13,7 +13,9 @@ whatever the machine's load; seconds are not).  Prints each base design and, per
 seconds and every point's iterations, Mach number, loss and outlet-pressure steps; the replay
 ends with the totals.  Every point is solved: the answers the run kept are not read back.  With
 ``--parallel`` each design is a task of a local Dask cluster of two one-thread workers, its points
-tasks of their own, as ``warp-opt optimize --workers 2`` runs them (two points at a time).
+tasks of their own, as ``warp-opt optimize --workers 2`` runs them (two points at a time), and
+solved again one point after another in this process, the two timed side by side (in turn which
+goes first); the script ends with the ratio of their wall times.
 """
 import os
 import sys
@@ -67,13 +69,14 @@ client = None
 if parallel:
     from distributed import Client, LocalCluster
     client = Client(LocalCluster(n_workers=2, threads_per_worker=1, processes=True))
+    client.run(lambda problem: bool(problem.context), p)   # each worker's morph context built, untimed
 
 
-def evaluate(x):
-    if client is None:
-        return p.evaluate_design(x).record
+def evaluate(x, on_cluster: bool):
+    """The design's record, its wall time in ``seconds['wall']``."""
     t0 = time.perf_counter()
-    rec = client.submit(p.evaluate_design, x, pure=False).result().record
+    rec = client.submit(p.evaluate_design, x, pure=False).result().record if on_cluster else \
+        p.evaluate_design(x).record
     rec["seconds"]["wall"] = time.perf_counter() - t0
     return rec
 
@@ -81,9 +84,19 @@ def evaluate(x):
 for label, s in state["points"].items():
     show(label, s.get("base") or {})
 totals = np.zeros(4)
+walls = []
 for k, (x, old) in enumerate(designs(p)):
     print("load:", os.getloadavg())
-    rec = evaluate(x)
+    if parallel:
+        order = (True, False) if k % 2 else (False, True)
+        both = {on: evaluate(x, on) for on in order}
+        rec = both[True]
+        walls.append((both[True]["seconds"]["wall"], both[False]["seconds"]["wall"]))
+        print(f"design {k}: points in parallel {walls[-1][0]:.1f} s, one after another {walls[-1][1]:.1f} s "
+              f"(ratio {walls[-1][0] / walls[-1][1]:.3f}); losses equal: "
+              f"{both[True]['F'] == both[False]['F']}")
+    else:
+        rec = evaluate(x, False)
     print(f"design {k}: {rec['status']} {rec['reason']} seconds {rec['seconds']}", flush=True)
     for label, r in points(rec).items():
         show(label, r)
@@ -96,3 +109,9 @@ for k, (x, old) in enumerate(designs(p)):
 if replay:
     print(f"total iterations {totals[0]:.0f} now against {totals[1]:.0f} stored "
           f"({totals[0] / totals[1]:.3f}); outlet-pressure runs {totals[2]:.0f} against {totals[3]:.0f}")
+if walls:
+    w = np.array(walls)
+    print(f"wall seconds a design, points in parallel: median {np.median(w[:, 0]):.1f}, mean {w[:, 0].mean():.1f}, "
+          f"largest {w[:, 0].max():.1f}; one after another: median {np.median(w[:, 1]):.1f}, mean "
+          f"{w[:, 1].mean():.1f}, largest {w[:, 1].max():.1f}; ratio of the sums {w[:, 0].sum() / w[:, 1].sum():.3f}, "
+          f"median ratio {np.median(w[:, 0] / w[:, 1]):.3f}")
