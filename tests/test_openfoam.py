@@ -317,8 +317,10 @@ def test_a_relative_run_directory_reaches_the_tools(passages, tmp_path, monkeypa
 @needs_openfoam
 def test_a_timeout_kills_the_run(passages):
     mesh, geometry = passages["base"]
+    # a residual target no run reaches: the timeout, not convergence, ends it on any machine
     with pytest.raises(EvaluationError, match="timed out"):
-        OpenFOAMEvaluator(inlet_angle=40.0, timeout=0.5, check_mesh=False).evaluate(mesh, geometry)
+        OpenFOAMEvaluator(inlet_angle=40.0, timeout=1.0, check_mesh=False, residual_tolerance=1e-14,
+                          max_iterations=1000000).evaluate(mesh, geometry)
 
 
 def test_threads_are_bounded():
