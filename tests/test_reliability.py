@@ -438,6 +438,46 @@ def _interrupt_after(seconds: float, case, out, signum=signal.SIGINT) -> tuple[i
     return p.wait(timeout=120), p.communicate()[1]
 
 
+def _wrapped_interrupt():
+    """What numba's dispatcher raises when the stop handler's KeyboardInterrupt lands in Python code it
+    runs (a compiled function loaded from its cache): a SystemError caused by the interrupt."""
+    try:
+        raise KeyboardInterrupt
+    except KeyboardInterrupt as stop:
+        raise SystemError("CPUDispatcher(<function calibrate>) returned a result with an exception set") from stop
+
+
+def test_a_stop_that_numba_wrapped_is_found_in_the_chain():
+    from warp_opt.errors import interruption
+    with pytest.raises(SystemError) as e:
+        _wrapped_interrupt()
+    assert isinstance(interruption(e.value), KeyboardInterrupt)
+    try:
+        try:
+            _wrapped_interrupt()
+        except SystemError:
+            raise RuntimeError("a clean-up that failed on the way out")   # the stop two links down
+    except RuntimeError as outer:
+        assert isinstance(interruption(outer), KeyboardInterrupt)
+    assert interruption(SystemError("a bug")) is None and interruption(ValueError()) is None
+
+
+def test_a_wrapped_stop_inside_a_design_stops_the_run_instead_of_recording_an_error(tmp_path, monkeypatch):
+    p = CascadeProblem(write_case(tmp_path))
+    p.prepare()
+    monkeypatch.setattr(type(p.context.morpher), "morph", lambda *a, **k: _wrapped_interrupt())
+    with pytest.raises(KeyboardInterrupt):
+        p.evaluate_design(0.5 * (p.xl + p.xu))
+
+
+def test_a_wrapped_stop_in_a_command_is_exit_130_in_one_line(tmp_path, monkeypatch, capsys):
+    monkeypatch.setattr("warp_opt.cases.run.run_case", lambda *a, **k: _wrapped_interrupt())
+    code = main(["case", str(write_case(tmp_path)), "--out", str(tmp_path / "out")])
+    err = capsys.readouterr().err
+    assert code == 130 and err.strip().splitlines() == ["warp-opt: interrupted"], err
+    assert not (tmp_path / "out").exists()
+
+
 def test_sigint_during_the_imports_is_exit_130_in_one_line(tmp_path, case):
     # 0.4 s: past the interpreter's own start, inside warp-opt's imports on any machine this runs on
     code, err = _interrupt_after(0.4, case, tmp_path / "run")
@@ -448,10 +488,23 @@ def test_sigint_during_the_imports_is_exit_130_in_one_line(tmp_path, case):
     assert not (tmp_path / "run").exists()
 
 
+@pytest.fixture(scope="module")
+def run_seconds(case, tmp_path_factory) -> float:
+    """The wall time of the uninterrupted run that _interrupt_after starts, on this machine."""
+    t = time.perf_counter()
+    p = subprocess.run([sys.executable, "-m", "warp_opt.cli", "optimize", str(case), "--pop", "4", "--gen", "2",
+                        "--out", str(tmp_path_factory.mktemp("whole") / "run"), "-q"], capture_output=True, text=True,
+                       env=ENV, timeout=300)
+    assert p.returncode == 0, p.stderr
+    return time.perf_counter() - t
+
+
 @pytest.mark.slow
-@pytest.mark.parametrize("seconds", [0.8, 1.2, 1.5, 2.0, 3.0, 5.0, 8.0])
-def test_sigint_at_any_time_is_exit_130(tmp_path, case, seconds):
-    code, err = _interrupt_after(seconds, case, tmp_path / "run")
+@pytest.mark.parametrize("fraction", [0.15, 0.25, 0.35, 0.45, 0.55, 0.65, 0.75])
+def test_sigint_at_any_time_is_exit_130(tmp_path, case, run_seconds, fraction):
+    # moments through the run as this machine runs it, from the imports to the report (its last
+    # quarter is mostly the interpreter's exit)
+    code, err = _interrupt_after(fraction * run_seconds, case, tmp_path / "run")
     if code == 0:
         pytest.skip("the run ended before the signal")
     assert code == 130 and err.strip().splitlines()[-1] == "warp-opt: interrupted", err

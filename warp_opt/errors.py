@@ -28,3 +28,17 @@ class MorphError(WarpOptError):
 class InfeasibleDesign(MorphError):
     """A design that looks feasible but cannot get a valid mesh in this mode (e.g. a blade that
     would cross a fixed periodic boundary).  Reported as infeasible, exit status 1."""
+
+
+def interruption(error: BaseException) -> KeyboardInterrupt | None:
+    """The KeyboardInterrupt (a SIGINT's or SIGTERM's, see :mod:`warp_opt.cli`) that ``error``
+    wraps, if any.  Numba's dispatcher turns one raised while it runs Python code of its own (a
+    compiled function loaded from its cache) into ``SystemError: ... returned a result with an
+    exception set``, the interrupt as its cause: a stop, not a failed design or a bug."""
+    seen = set()
+    while error is not None and id(error) not in seen:
+        if isinstance(error, KeyboardInterrupt):
+            return error
+        seen.add(id(error))
+        error = error.__cause__ or error.__context__
+    return None

@@ -152,6 +152,11 @@ def _run(args, OutputGuard) -> int:
         print(f"warp-opt: error: {message}", file=sys.stderr)
         return 2
     except Exception as e:  # noqa: BLE001 - a bug: one line, the traceback in the run's log
+        from warp_opt.errors import interruption
+        if (stop := interruption(e)) is not None:   # a stop that a library wrapped
+            if guard is not None:
+                guard.failed(130)
+            raise stop from None
         return _internal(args, guard, e)
 
 

@@ -51,7 +51,7 @@ import numpy as np
 from pymoo.core.problem import ElementwiseProblem, LoopedElementwiseEvaluation, Problem
 
 from warp_opt.cases import Case, DesignLimits, build_design, design_overrides, load_case
-from warp_opt.errors import GeometryError, InfeasibleDesign, InputError, WarpOptError
+from warp_opt.errors import GeometryError, InfeasibleDesign, InputError, WarpOptError, interruption
 from warp_opt.evaluate import EvaluationError, get_evaluator
 from warp_opt.geometry import crossings
 from warp_opt.optimize.context import BASE_MESH_FILE, Context, context_for, reproducible_base_mesh, save_base_mesh
@@ -316,6 +316,8 @@ class CascadeProblem(ElementwiseProblem):
                     n for n, g in zip(self.constraint_names, rec["G"]) if g > 0.0)
             return design
         except Exception as e:   # noqa: BLE001 - the contract: never raise, record the reason
+            if (stop := interruption(e)) is not None:
+                raise stop from None          # the run is stopping: nothing to record of this design
             rec.update(status=ERROR, reason=f"unexpected error during the {stage}: {type(e).__name__}: {e}",
                        F=[self.spec.penalty] * self.n_obj)
             if stage == "evaluation" or max(rec["G"]) <= 0.0:   # the values computed so far stay
