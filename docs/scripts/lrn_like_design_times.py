@@ -56,62 +56,66 @@ def designs(p):
              * (p.xu - p.xl), None) for k in range(n)]
 
 
-print("load:", os.getloadavg())
-p = CascadeProblem(ROOT / "cases" / "lrn_like_cascade.toml", workdir=str(run / "work"))
-p.keep_base_mesh(run)
-p.prepare()
-t = time.perf_counter()
-state = p.prepare_evaluator(run)
-print(f"base designs: {time.perf_counter() - t:.1f} s; errors: {state.get('base_errors')}")
-for point in state["points"].values():
-    point.pop("solved_dir", None)       # solve every point, as the run did
-client = None
-if parallel:
-    from distributed import Client, LocalCluster
-    client = Client(LocalCluster(n_workers=2, threads_per_worker=1, processes=True))
-    client.run(lambda problem: bool(problem.context), p)   # each worker's morph context built, untimed
-
-
-def evaluate(x, on_cluster: bool):
-    """The design's record, its wall time in ``seconds['wall']``."""
-    t0 = time.perf_counter()
-    rec = client.submit(p.evaluate_design, x, pure=False).result().record if on_cluster else \
-        p.evaluate_design(x).record
-    rec["seconds"]["wall"] = time.perf_counter() - t0
-    return rec
-
-
-for label, s in state["points"].items():
-    show(label, s.get("base") or {})
-totals = np.zeros(4)
-walls = []
-for k, (x, old) in enumerate(designs(p)):
+def main() -> None:
+    # the body of a function: the Dask workers of --parallel import this module, and must not run it
     print("load:", os.getloadavg())
+    p = CascadeProblem(ROOT / "cases" / "lrn_like_cascade.toml", workdir=str(run / "work"))
+    p.keep_base_mesh(run)
+    p.prepare()
+    t = time.perf_counter()
+    state = p.prepare_evaluator(run)
+    print(f"base designs: {time.perf_counter() - t:.1f} s; errors: {state.get('base_errors')}")
+    for point in state["points"].values():
+        point.pop("solved_dir", None)       # solve every point, as the run did
+    client = None
     if parallel:
-        order = (True, False) if k % 2 else (False, True)
-        both = {on: evaluate(x, on) for on in order}
-        rec = both[True]
-        walls.append((both[True]["seconds"]["wall"], both[False]["seconds"]["wall"]))
-        print(f"design {k}: points in parallel {walls[-1][0]:.1f} s, one after another {walls[-1][1]:.1f} s "
-              f"(ratio {walls[-1][0] / walls[-1][1]:.3f}); losses equal: "
-              f"{both[True]['F'] == both[False]['F']}")
-    else:
-        rec = evaluate(x, False)
-    print(f"design {k}: {rec['status']} {rec['reason']} seconds {rec['seconds']}", flush=True)
-    for label, r in points(rec).items():
-        show(label, r)
-        if old is not None:
-            o = points(old)[label]
-            print(f"    stored: {o['iterations']} iterations, loss {o['loss_coefficient']:.5f}, steps "
-                  f"{[round(q['mach'], 4) for q in o['outlet_pressure_steps']]}")
-            totals += [r["iterations"], o["iterations"], len(r["outlet_pressure_steps"]),
-                       len(o["outlet_pressure_steps"])]
-if replay:
-    print(f"total iterations {totals[0]:.0f} now against {totals[1]:.0f} stored "
-          f"({totals[0] / totals[1]:.3f}); outlet-pressure runs {totals[2]:.0f} against {totals[3]:.0f}")
-if walls:
-    w = np.array(walls)
-    print(f"wall seconds a design, points in parallel: median {np.median(w[:, 0]):.1f}, mean {w[:, 0].mean():.1f}, "
-          f"largest {w[:, 0].max():.1f}; one after another: median {np.median(w[:, 1]):.1f}, mean "
-          f"{w[:, 1].mean():.1f}, largest {w[:, 1].max():.1f}; ratio of the sums {w[:, 0].sum() / w[:, 1].sum():.3f}, "
-          f"median ratio {np.median(w[:, 0] / w[:, 1]):.3f}")
+        from distributed import Client, LocalCluster
+        client = Client(LocalCluster(n_workers=2, threads_per_worker=1, processes=True))
+        client.run(lambda problem: bool(problem.context), p)   # each worker's morph context built, untimed
+
+    def evaluate(x, on_cluster: bool):
+        """The design's record, its wall time in ``seconds['wall']``."""
+        t0 = time.perf_counter()
+        rec = client.submit(p.evaluate_design, x, pure=False).result().record if on_cluster else \
+            p.evaluate_design(x).record
+        rec["seconds"]["wall"] = time.perf_counter() - t0
+        return rec
+
+    for label, s in state["points"].items():
+        show(label, s.get("base") or {})
+    totals = np.zeros(4)
+    walls = []
+    for k, (x, old) in enumerate(designs(p)):
+        print("load:", os.getloadavg())
+        if parallel:
+            order = (True, False) if k % 2 else (False, True)
+            both = {on: evaluate(x, on) for on in order}
+            rec = both[True]
+            walls.append((both[True]["seconds"]["wall"], both[False]["seconds"]["wall"]))
+            print(f"design {k}: points in parallel {walls[-1][0]:.1f} s, one after another {walls[-1][1]:.1f} s "
+                  f"(ratio {walls[-1][0] / walls[-1][1]:.3f}); losses equal: "
+                  f"{both[True]['F'] == both[False]['F']}")
+        else:
+            rec = evaluate(x, False)
+        print(f"design {k}: {rec['status']} {rec['reason']} seconds {rec['seconds']}", flush=True)
+        for label, r in points(rec).items():
+            show(label, r)
+            if old is not None:
+                o = points(old)[label]
+                print(f"    stored: {o['iterations']} iterations, loss {o['loss_coefficient']:.5f}, steps "
+                      f"{[round(q['mach'], 4) for q in o['outlet_pressure_steps']]}")
+                totals += [r["iterations"], o["iterations"], len(r["outlet_pressure_steps"]),
+                           len(o["outlet_pressure_steps"])]
+    if replay:
+        print(f"total iterations {totals[0]:.0f} now against {totals[1]:.0f} stored "
+              f"({totals[0] / totals[1]:.3f}); outlet-pressure runs {totals[2]:.0f} against {totals[3]:.0f}")
+    if walls:
+        w = np.array(walls)
+        print(f"wall seconds a design, points in parallel: median {np.median(w[:, 0]):.1f}, mean {w[:, 0].mean():.1f}, "
+              f"largest {w[:, 0].max():.1f}; one after another: median {np.median(w[:, 1]):.1f}, mean "
+              f"{w[:, 1].mean():.1f}, largest {w[:, 1].max():.1f}; ratio of the sums {w[:, 0].sum() / w[:, 1].sum():.3f}, "
+              f"median ratio {np.median(w[:, 0] / w[:, 1]):.3f}")
+
+
+if __name__ == "__main__":
+    main()
