@@ -442,6 +442,32 @@ def test_a_solver_killed_by_a_floating_point_exception_is_said_to_have_diverged(
     assert not run.converged and "floating point exception" in run.reason, run.reason
 
 
+def test_a_passage_is_choked_when_the_supersonic_cells_cut_it(passages):
+    from warp_opt.evaluate.openfoam.polymesh import cell_blocks, passage_polymesh
+
+    mesh, _ = passages["base"]
+    poly = passage_polymesh(mesh)
+    centres = np.concatenate([mesh.points[b].mean(axis=1) for b in cell_blocks(mesh)])
+    x, blade = centres[:, 0], mesh.points[mesh.group("blade").nodes]
+    assert not cf.choked(poly, np.full(poly.n_cells, 0.6))
+    assert cf.choked(poly, np.full(poly.n_cells, 1.2))                   # a supersonic outflow
+    # a supersonic pocket on the suction side, short of the next blade: the subsonic flow goes round it
+    near = np.min(np.linalg.norm(centres[:, None, :] - blade[None, ::5], axis=2), axis=1) < 0.05
+    assert not cf.choked(poly, np.where(near & (x > 0.2) & (x < 0.5), 1.3, 0.6))
+    # a band across the whole passage downstream of the blade: nothing downstream reaches the inlet
+    assert cf.choked(poly, np.where((x > 1.3) & (x < 1.4), 1.05, 0.6))
+    # and one ahead of the blade
+    assert cf.choked(poly, np.where((x > -0.5) & (x < -0.4), 1.05, 0.6))
+
+
+@needs_rho
+def test_an_exit_mach_number_the_cascade_cannot_pass_is_an_error_that_says_choked(passages):
+    mesh, geometry = passages["base"]
+    with pytest.raises(EvaluationError, match="choked: the supersonic flow spans the passage") as e:
+        OpenFOAMEvaluator(inlet_angle=38.0, exit_mach=0.95, max_iterations=1500).evaluate(mesh, geometry, {})
+    assert "exit isentropic Mach number 0.95" in str(e.value) and "not converged" in str(e.value)
+
+
 @needs_rho
 @pytest.mark.slow
 def test_an_exit_mach_number_is_reached_by_the_outlet_pressure(passages):

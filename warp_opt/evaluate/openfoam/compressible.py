@@ -543,6 +543,24 @@ def cell_state(final: Path) -> dict:
     return {"U": u, "p": p, "T": t, "mach": mach, "p0": p * isentropic_ratio(mach)}
 
 
+def choked(poly, mach: np.ndarray) -> bool:
+    """Whether the supersonic cells cut the passage: no path of subsonic cells (face neighbours, the
+    periodic pairs joined) from the outlet to the inlet, so no change of the outlet pressure reaches
+    the inlet.  ``mach`` per cell."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    subsonic = np.asarray(mach) < 1.0
+    a, b = poly.owner[:len(poly.neighbour)], poly.neighbour
+    lower, upper = (q for q in poly.patches if q.type == "cyclic")
+    a, b = np.concatenate([a, lower.cells]), np.concatenate([b, upper.cells])   # face i pairs face i
+    both = subsonic[a] & subsonic[b]
+    graph = coo_matrix((np.ones(int(both.sum())), (a[both], b[both])), shape=(poly.n_cells, poly.n_cells))
+    _, label = connected_components(graph, directed=False)
+    inlet, outlet = poly.patch("inlet").cells, poly.patch("outlet").cells
+    return not set(label[inlet[subsonic[inlet]]]) & set(label[outlet[subsonic[outlet]]])
+
+
 def plane_results(work: Path, mesh, poly, inlet_plane: float, outlet_plane: float) -> tuple[dict, list]:
     """The mixed-out and mass-averaged results on the two measurement planes, and the warnings of a
     plane moved inside the domain."""

@@ -48,7 +48,7 @@ def outer_iteration(ev, work: Path, g: cf.Gas, criterion, mesh, poly) -> tuple[R
         total += run.iterations
         seconds += run.seconds
         if not run.converged:
-            return RunResult(total, False, run.history, seconds, run.reason), history
+            return RunResult(total, False, run.history, seconds, _named(work, poly, g, run.reason)), history
         planes, _ = cf.plane_results(work, mesh, poly, ev.inlet_plane, ev.outlet_plane)
         p2 = cf.outlet_pressure(latest_time(work) / "p")
         inlet = planes["inlet_state"]
@@ -75,6 +75,21 @@ def outer_iteration(ev, work: Path, g: cf.Gas, criterion, mesh, poly) -> tuple[R
     return RunResult(total, False, run.history, seconds,
                      f"the outlet pressure iteration did not reach {key} {target:g} in {cf.MAX_OUTER} steps "
                      f"(reached {reached})"), history
+
+
+def _named(work: Path, poly, g: cf.Gas, reason: str) -> str:
+    """A failed run's reason, said to be a choked passage when its last fields are one (a back
+    pressure the cascade cannot pass steadily leaves the run shock-bound, unconverged)."""
+    try:
+        mach = cf.cell_state(latest_time(work))["mach"]
+    except (OSError, ValueError, KeyError):      # nothing readable written (a crash at its start)
+        return reason
+    if not cf.choked(poly, mach):
+        return reason
+    asked = f"inlet Mach number {g.mach:g}" if g.mach is not None else f"exit isentropic Mach number {g.exit_mach:g}"
+    return (f"choked: the supersonic flow spans the passage, no subsonic path joins the outlet to the inlet "
+            f"(its fastest cell at Mach {float(mach.max()):.2f}); the cascade does not pass the {asked} steadily "
+            f"({reason})")
 
 
 def convergence_time(history, last: int = 200) -> float | None:
