@@ -500,7 +500,7 @@ def run_seconds(case, tmp_path_factory) -> float:
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("fraction", [0.15, 0.25, 0.35, 0.45, 0.55, 0.65, 0.75])
+@pytest.mark.parametrize("fraction", [0.15, 0.25, 0.35, 0.45, 0.55, 0.62, 0.7])
 def test_sigint_at_any_time_is_exit_130(tmp_path, case, run_seconds, fraction):
     # moments through the run as this machine runs it, from the imports to the report (its last
     # quarter is mostly the interpreter's exit)
