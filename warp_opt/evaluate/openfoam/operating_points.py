@@ -211,7 +211,7 @@ def _one(ev, mesh, geometry, context):
         try:
             kept.parent.mkdir(parents=True, exist_ok=True)
             atomic_write_text(kept, json.dumps(result, default=_plain))
-        except OSError as e:                      # a worker that cannot write the run directory: the answer stands
+        except (OSError, TypeError, ValueError) as e:   # not writable, or not JSON: the answer stands unkept
             log.warning("cannot keep the point's answer in %s: %s", kept.parent, e)
     return result, ""
 
