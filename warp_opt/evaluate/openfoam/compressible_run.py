@@ -79,17 +79,25 @@ def outer_iteration(ev, work: Path, g: cf.Gas, criterion, mesh, poly) -> tuple[R
 
 def _named(work: Path, poly, g: cf.Gas, reason: str) -> str:
     """A failed run's reason, said to be a choked passage when its last fields are one (a back
-    pressure the cascade cannot pass steadily leaves the run shock-bound, unconverged)."""
+    pressure the cascade cannot pass steadily leaves the run shock-bound, unconverged), with the
+    fastest cell's Mach number when they are supersonic anywhere."""
+    final = latest_time(work)
+    if final is None:                            # nothing written: a crash at its start
+        return reason
     try:
-        mach = cf.cell_state(latest_time(work))["mach"]
-    except (OSError, ValueError, KeyError):      # nothing readable written (a crash at its start)
+        mach = cf.cell_state(final)["mach"]
+    except (OSError, ValueError, KeyError):      # a time directory without readable fields
         return reason
-    if not cf.choked(poly, mach):
-        return reason
-    asked = f"inlet Mach number {g.mach:g}" if g.mach is not None else f"exit isentropic Mach number {g.exit_mach:g}"
-    return (f"choked: the supersonic flow spans the passage, no subsonic path joins the outlet to the inlet "
-            f"(its fastest cell at Mach {float(mach.max()):.2f}); the cascade does not pass the {asked} steadily "
-            f"({reason})")
+    fastest = float(mach.max())
+    if cf.choked(poly, mach):
+        asked = f"inlet Mach number {g.mach:g}" if g.mach is not None else \
+            f"exit isentropic Mach number {g.exit_mach:g}"
+        return (f"choked: the supersonic flow spans the passage, no subsonic path joins the outlet to the inlet "
+                f"(its fastest cell at Mach {fastest:.2f}); the cascade does not pass the {asked} steadily "
+                f"({reason})")
+    if fastest >= 1.0:
+        return f"{reason}; the flow is supersonic in the passage (its fastest cell at Mach {fastest:.2f})"
+    return reason
 
 
 def convergence_time(history, last: int = 200) -> float | None:
