@@ -461,7 +461,7 @@ def test_a_passage_is_choked_when_the_supersonic_cells_cut_it(passages):
 
 
 def test_a_failed_runs_reason_names_a_choked_or_supersonic_passage(passages, tmp_path):
-    from warp_opt.evaluate.openfoam.compressible_run import _named
+    from warp_opt.evaluate.openfoam.compressible_run import failure_reason
     from warp_opt.evaluate.openfoam.polymesh import cell_blocks, passage_polymesh
 
     mesh, _ = passages["base"]
@@ -469,7 +469,7 @@ def test_a_failed_runs_reason_names_a_choked_or_supersonic_passage(passages, tmp
     x = np.concatenate([mesh.points[b].mean(axis=1) for b in cell_blocks(mesh)])[:, 0]
     g = _gas(exit_mach=0.95, mach=None)
     reason = "not converged after 1500 iterations"
-    assert _named(tmp_path, poly, g, reason) == reason                  # nothing written
+    assert failure_reason(tmp_path, poly, g, reason) == reason                  # nothing written
 
     def written(mach):
         final = tmp_path / "1500"
@@ -479,7 +479,7 @@ def test_a_failed_runs_reason_names_a_choked_or_supersonic_passage(passages, tmp
         (final / "T").write_text(_field("T", "scalar", t, "[0 0 0 1 0 0 0]"))
         (final / "p").write_text(_field("p", "scalar", np.full(poly.n_cells, 1.0e5), "[1 -1 -2 0 0 0 0]"))
         (final / "U").write_text(_field("U", "vector", np.stack([u, 0 * u, 0 * u], axis=1), "[0 1 -1 0 0 0 0]"))
-        return _named(tmp_path, poly, g, reason)
+        return failure_reason(tmp_path, poly, g, reason)
 
     assert written(np.full(poly.n_cells, 0.6)) == reason
     scattered = (x > 0.3) & (x < 0.32) & (np.arange(poly.n_cells) % 7 == 0)   # supersonic cells that cut nothing

@@ -48,7 +48,7 @@ def outer_iteration(ev, work: Path, g: cf.Gas, criterion, mesh, poly) -> tuple[R
         total += run.iterations
         seconds += run.seconds
         if not run.converged:
-            return RunResult(total, False, run.history, seconds, _named(work, poly, g, run.reason)), history
+            return RunResult(total, False, run.history, seconds, failure_reason(work, poly, g, run.reason)), history
         planes, _ = cf.plane_results(work, mesh, poly, ev.inlet_plane, ev.outlet_plane)
         p2 = cf.outlet_pressure(latest_time(work) / "p")
         inlet = planes["inlet_state"]
@@ -77,7 +77,7 @@ def outer_iteration(ev, work: Path, g: cf.Gas, criterion, mesh, poly) -> tuple[R
                      f"(reached {reached})"), history
 
 
-def _named(work: Path, poly, g: cf.Gas, reason: str) -> str:
+def failure_reason(work: Path, poly, g: cf.Gas, reason: str) -> str:
     """A failed run's reason, said to be a choked passage when its last fields are one (a back
     pressure the cascade cannot pass steadily leaves the run shock-bound, unconverged), with the
     fastest cell's Mach number when they are supersonic anywhere."""
