@@ -18,6 +18,7 @@ import numpy as np
 from warp_opt import plotting
 from warp_opt.errors import InputError
 from warp_opt.evaluate import BASE_RECORD, Evaluation, EvaluationError, design_directory, select_objectives
+from warp_opt.evaluate.openfoam.compressible import DENSITY_RELAXATION
 from warp_opt.evaluate.openfoam.dictionaries import (
     BETA,
     BETA_STAR,
@@ -90,8 +91,8 @@ OPTIONS = {
     # the compressible path (rhoSimpleFoam; compressible.py): one of mach, exit_mach
     "mach": (float, None, Range(0.0, 1.2, True, True), "inlet Mach number (compressible: rhoSimpleFoam)"),
     "exit_mach": (float, None, Range(0.0, 1.2, True, True), "exit isentropic Mach number (compressible: rhoSimpleFoam)"),
-    "density_relaxation": (float, 0.02, Range(0.0, 1.0, True, False), "compressible: the density's SIMPLE relaxation "
-                                                                        "factor (finer meshes may need less)"),
+    "density_relaxation": (float, DENSITY_RELAXATION, Range(0.0, 1.0, True, False),
+                           "compressible: the density's SIMPLE relaxation factor (finer meshes may need less)"),
     "exit_reynolds": (float, None, POSITIVE, "with exit_mach, in place of reynolds: the exit isentropic Reynolds "
                                              "number on the chord"),
     "total_temperature": (float, 288.15, POSITIVE, "compressible: inlet total temperature, K"),

@@ -24,6 +24,7 @@ reads that answer back.
 """
 from __future__ import annotations
 
+import functools
 import json
 import logging
 import math
@@ -147,9 +148,22 @@ class OperatingPoints:
             c["out_dir"] = str(d)
         return c
 
+    @functools.cached_property
+    def _settings(self) -> list[str]:
+        """Each point's settings digest, the half of its kept answers' key that no design changes."""
+        return [text_digest(json.dumps({"options": ev.options, "inlet_angle": ev.inlet_angle,
+                                        "numerics": ev.numerics()}, sort_keys=True, default=str), "sha1")
+                for ev in self.evaluators]
+
     def _solve_points(self, mesh, geometry, context: dict) -> list:
         """[(result or None, reason)] per point: on the Dask cluster from inside a worker, else serially."""
         jobs = [(ev, self._context(context, k)) for k, ev in enumerate(self.evaluators)]
+        if any(c["prepared"].get("solved_dir") for _, c in jobs):     # in a run: where each answer is kept
+            shape = array_digest(mesh.points, mesh.simplices, algorithm="sha1", shapes=True)
+            for (_, c), settings in zip(jobs, self._settings):
+                solved = c["prepared"].get("solved_dir")
+                c["kept_answer"] = str(Path(solved) / f"{text_digest(shape + settings, 'sha1')}.json") \
+                    if solved else None
         try:
             from distributed import get_worker, worker_client
             get_worker()
@@ -193,7 +207,7 @@ def _one(ev, mesh, geometry, context):
     An answer the run keeps for this mesh and point is read back; a new one is kept (a failure is not:
     a resumed run tries it again)."""
     prepared = context.get("prepared") or {}
-    kept = _kept_answer(ev, mesh, prepared.get("solved_dir"))
+    kept = Path(context["kept_answer"]) if context.get("kept_answer") else None
     if kept is not None and kept.is_file():
         try:
             result = json.loads(kept.read_text())
@@ -214,16 +228,6 @@ def _one(ev, mesh, geometry, context):
         except (OSError, TypeError, ValueError) as e:   # not writable, or not JSON: the answer stands unkept
             log.warning("cannot keep the point's answer in %s: %s", kept.parent, e)
     return result, ""
-
-
-def _kept_answer(ev, mesh, solved_dir) -> Path | None:
-    """Where the run keeps this point's answer for this mesh (None outside a run)."""
-    if not solved_dir:
-        return None
-    settings = json.dumps({"options": ev.options, "inlet_angle": ev.inlet_angle, "numerics": ev.numerics()},
-                          sort_keys=True, default=str)
-    key = array_digest(mesh.points, mesh.simplices, algorithm="sha1", shapes=True) + text_digest(settings, "sha1")
-    return Path(solved_dir) / f"{text_digest(key, 'sha1')}.json"
 
 
 def _plain(value):
